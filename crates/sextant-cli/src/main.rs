@@ -1,0 +1,59 @@
+//! `sextant`: the command line of the Sextant localizer.
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Monte Carlo Localization for 2D LiDAR robots.
+#[derive(Parser)]
+#[command(name = "sextant", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a race on a generated track, localize, evaluate and write plots.
+    Demo(cmd::demo::DemoArgs),
+    /// Map tools.
+    #[command(subcommand)]
+    Map(MapCommand),
+    /// Sensor-model tools.
+    #[command(subcommand)]
+    Model(ModelCommand),
+    /// Simulate a drive on a map and write the sequence.
+    Simulate(cmd::simulate::SimulateArgs),
+}
+
+#[derive(Subcommand)]
+enum MapCommand {
+    /// Print size, resolution, origin and cell counts of a map_server map.
+    Info(cmd::map_info::MapInfoArgs),
+    /// Generate a race track or floor plan as a map_server map.
+    Generate(cmd::map_generate::MapGenerateArgs),
+}
+
+#[derive(Subcommand)]
+enum ModelCommand {
+    /// Write the seed's beam-model table as CSV and/or PNG.
+    Table(cmd::model_table::ModelTableArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Map(MapCommand::Info(a)) => cmd::map_info::run(a),
+        Command::Map(MapCommand::Generate(a)) => cmd::map_generate::run(a),
+        Command::Model(ModelCommand::Table(a)) => cmd::model_table::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
