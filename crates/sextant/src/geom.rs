@@ -81,11 +81,19 @@ pub struct Pose2 {
 
 impl Pose2 {
     /// The identity transform.
-    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, theta: 0.0 };
+    pub const IDENTITY: Pose2 = Pose2 {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+    };
 
     /// A pose at (x, y) metres with heading `theta` radians (wrapped).
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
-        Self { x, y, theta: wrap_angle(theta) }
+        Self {
+            x,
+            y,
+            theta: wrap_angle(theta),
+        }
     }
 
     /// The translation part as a point.
@@ -102,7 +110,11 @@ impl Pose2 {
     /// The inverse transform `b_from_a`.
     pub fn inverse(self) -> Pose2 {
         let (s, c) = self.theta.sin_cos();
-        Pose2::new(-c * self.x - s * self.y, s * self.x - c * self.y, -self.theta)
+        Pose2::new(
+            -c * self.x - s * self.y,
+            s * self.x - c * self.y,
+            -self.theta,
+        )
     }
 
     /// Composition `self ⊕ rhs` (= `a_from_b * b_from_c` = `a_from_c`).

@@ -11,3 +11,8 @@ pub use geom::{Point2, Pose2, angle_diff, circular_mean, wrap_angle};
 pub use map::{CellCounts, CellIndex, CellState, GridGeometry, MapError, OccupancyGrid};
 pub mod msg;
 pub use msg::{Event, LaserScan, Odometry, Recording, Stamp, StampedPose};
+pub mod filter;
+pub mod models;
+pub use filter::{Estimate, FilterConfig, ParticleFilter, ParticleSet};
+pub mod localizer;
+pub use localizer::{Localizer, LocalizerConfig, ScanResult, SharedLocalizer, UpdateReport};

@@ -93,7 +93,13 @@ impl GridGeometry {
         if !map_from_grid.is_finite() {
             return Err(MapError::BadOrigin(map_from_grid));
         }
-        Ok(Self { width, height, resolution_m, map_from_grid, grid_from_map: map_from_grid.inverse() })
+        Ok(Self {
+            width,
+            height,
+            resolution_m,
+            map_from_grid,
+            grid_from_map: map_from_grid.inverse(),
+        })
     }
 
     /// Columns.
@@ -168,7 +174,10 @@ impl GridGeometry {
 
     /// The cell at a linear index.
     pub fn cell_at(&self, index: usize) -> CellIndex {
-        CellIndex { col: index % self.width, row: index / self.width }
+        CellIndex {
+            col: index % self.width,
+            row: index / self.width,
+        }
     }
 }
 
@@ -205,7 +214,9 @@ impl OccupancyGrid {
 
     /// A grid whose cell states come from a function of the cell.
     pub fn from_fn(geometry: GridGeometry, mut f: impl FnMut(CellIndex) -> CellState) -> Self {
-        let cells = (0..geometry.len()).map(|i| f(geometry.cell_at(i))).collect();
+        let cells = (0..geometry.len())
+            .map(|i| f(geometry.cell_at(i)))
+            .collect();
         Self { geometry, cells }
     }
 
@@ -282,7 +293,9 @@ impl OccupancyGrid {
                 stack.push(i + w);
             }
         }
-        (0..self.cells.len()).map(|i| free(i) && !outside[i]).collect()
+        (0..self.cells.len())
+            .map(|i| free(i) && !outside[i])
+            .collect()
     }
 }
 
@@ -290,7 +303,11 @@ impl OccupancyGrid {
 /// Transforms of Sampled Functions"): for each cell, the distance in cells between its
 /// centre and the centre of the nearest cell for which `is_source` holds.
 /// Cells with no source anywhere get `f32::INFINITY`.
-pub fn distance_transform(width: usize, height: usize, is_source: impl Fn(usize) -> bool) -> Vec<f32> {
+pub fn distance_transform(
+    width: usize,
+    height: usize,
+    is_source: impl Fn(usize) -> bool,
+) -> Vec<f32> {
     let inf = 1e20_f64;
     let mut sq = vec![0.0_f64; width * height];
     for (i, v) in sq.iter_mut().enumerate() {
@@ -314,7 +331,15 @@ pub fn distance_transform(width: usize, height: usize, is_source: impl Fn(usize)
         edt_1d(&f[..width], &mut d[..width], &mut v, &mut z);
         sq[row * width..(row + 1) * width].copy_from_slice(&d[..width]);
     }
-    sq.into_iter().map(|s| if s >= inf * 0.5 { f32::INFINITY } else { s.sqrt() as f32 }).collect()
+    sq.into_iter()
+        .map(|s| {
+            if s >= inf * 0.5 {
+                f32::INFINITY
+            } else {
+                s.sqrt() as f32
+            }
+        })
+        .collect()
 }
 
 /// 1D squared distance transform under the lower envelope of parabolas.
@@ -327,7 +352,8 @@ fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     for q in 1..n {
         loop {
             let p = v[k];
-            let s = ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            let s =
+                ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
             if s <= z[k] && k > 0 {
                 k -= 1;
                 continue;
@@ -382,11 +408,17 @@ mod tests {
 
     #[test]
     fn geometry_rejects_bad_input() {
-        assert_eq!(GridGeometry::new(1, 1, 0.0, Pose2::IDENTITY), Err(MapError::BadResolution(0.0)));
+        assert_eq!(
+            GridGeometry::new(1, 1, 0.0, Pose2::IDENTITY),
+            Err(MapError::BadResolution(0.0))
+        );
         assert!(GridGeometry::new(1, 1, f64::NAN, Pose2::IDENTITY).is_err());
         assert_eq!(
             GridGeometry::new(0, 3, 1.0, Pose2::IDENTITY),
-            Err(MapError::Empty { width: 0, height: 3 })
+            Err(MapError::Empty {
+                width: 0,
+                height: 3
+            })
         );
         let g = geometry(Pose2::IDENTITY);
         assert!(OccupancyGrid::new(g, vec![CellState::Free; 3]).is_err());
@@ -397,8 +429,13 @@ mod tests {
         // 5x5: a ring of walls at distance 1 from the border encloses one free cell.
         let g = GridGeometry::new(5, 5, 1.0, Pose2::IDENTITY).unwrap();
         let grid = OccupancyGrid::from_fn(g, |c| {
-            let ring = (1..=3).contains(&c.col) && (1..=3).contains(&c.row) && !(c.col == 2 && c.row == 2);
-            if ring { CellState::Occupied } else { CellState::Free }
+            let ring =
+                (1..=3).contains(&c.col) && (1..=3).contains(&c.row) && !(c.col == 2 && c.row == 2);
+            if ring {
+                CellState::Occupied
+            } else {
+                CellState::Free
+            }
         });
         let mask = grid.enclosed_free_mask();
         assert_eq!(mask.iter().filter(|&&m| m).count(), 1);
@@ -418,6 +455,10 @@ mod tests {
                 .fold(f64::INFINITY, f64::min);
             assert_abs_diff_eq!(dt[i] as f64, best, epsilon = 1e-5);
         }
-        assert!(distance_transform(3, 3, |_| false).iter().all(|d| d.is_infinite()));
+        assert!(
+            distance_transform(3, 3, |_| false)
+                .iter()
+                .all(|d| d.is_infinite())
+        );
     }
 }

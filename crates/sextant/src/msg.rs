@@ -114,7 +114,10 @@ pub struct Recording {
 impl Recording {
     /// Number of scans.
     pub fn scan_count(&self) -> usize {
-        self.events.iter().filter(|e| matches!(e, Event::Scan(_))).count()
+        self.events
+            .iter()
+            .filter(|e| matches!(e, Event::Scan(_)))
+            .count()
     }
 
     /// Sorts events by stamp (stable).

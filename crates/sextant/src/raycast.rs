@@ -47,7 +47,10 @@ pub struct RayCastConfig {
 
 impl Default for RayCastConfig {
     fn default() -> Self {
-        Self { max_range_m: 10.0, unknown_blocks: false }
+        Self {
+            max_range_m: 10.0,
+            unknown_blocks: false,
+        }
     }
 }
 
@@ -126,19 +129,25 @@ pub trait RayCast: Send + Sync {
     /// Parallel over chunks of poses; the result does not depend on the thread count.
     fn cast_batch(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
         let k = beam_angles_rad.len();
-        assert_eq!(out.len(), laser_poses.len() * k, "out must hold poses × beams");
+        assert_eq!(
+            out.len(),
+            laser_poses.len() * k,
+            "out must hold poses × beams"
+        );
         if k == 0 {
             return;
         }
         const CHUNK: usize = 64;
-        out.par_chunks_mut(CHUNK * k).zip(laser_poses.par_chunks(CHUNK)).for_each(|(o, poses)| {
-            for (pose, row) in poses.iter().zip(o.chunks_mut(k)) {
-                let origin = pose.translation();
-                for (a, r) in beam_angles_rad.iter().zip(row.iter_mut()) {
-                    *r = self.cast(origin, pose.theta + a) as f32;
+        out.par_chunks_mut(CHUNK * k)
+            .zip(laser_poses.par_chunks(CHUNK))
+            .for_each(|(o, poses)| {
+                for (pose, row) in poses.iter().zip(o.chunks_mut(k)) {
+                    let origin = pose.translation();
+                    for (a, r) in beam_angles_rad.iter().zip(row.iter_mut()) {
+                        *r = self.cast(origin, pose.theta + a) as f32;
+                    }
                 }
-            }
-        });
+            });
     }
 }
 
@@ -157,7 +166,9 @@ impl Blocking {
         let blocks = grid
             .cells()
             .iter()
-            .map(|&c| c == CellState::Occupied || (config.unknown_blocks && c == CellState::Unknown))
+            .map(|&c| {
+                c == CellState::Occupied || (config.unknown_blocks && c == CellState::Unknown)
+            })
             .collect();
         let geometry = *grid.geometry();
         Ok(Self {
@@ -201,8 +212,16 @@ impl Blocking {
         }
         let step_c: i64 = if dx > 0.0 { 1 } else { -1 };
         let step_r: i64 = if dy > 0.0 { 1 } else { -1 };
-        let delta_x = if dx != 0.0 { 1.0 / dx.abs() } else { f64::INFINITY };
-        let delta_y = if dy != 0.0 { 1.0 / dy.abs() } else { f64::INFINITY };
+        let delta_x = if dx != 0.0 {
+            1.0 / dx.abs()
+        } else {
+            f64::INFINITY
+        };
+        let delta_y = if dy != 0.0 {
+            1.0 / dy.abs()
+        } else {
+            f64::INFINITY
+        };
         let mut t_max_x = if dx > 0.0 {
             t0 + ((col + 1) as f64 - px) * delta_x
         } else if dx < 0.0 {
@@ -260,7 +279,9 @@ pub struct ExactCaster {
 impl ExactCaster {
     /// Builds the caster.
     pub fn new(grid: &OccupancyGrid, config: RayCastConfig) -> Result<Self, RayCastError> {
-        Ok(Self { grid: Blocking::new(grid, config)? })
+        Ok(Self {
+            grid: Blocking::new(grid, config)?,
+        })
     }
 }
 
@@ -296,7 +317,10 @@ impl RayMarching {
         let b = Blocking::new(grid, config)?;
         let g = b.geometry;
         let distance_cells = distance_transform(g.width(), g.height(), |i| b.blocks[i]);
-        Ok(Self { grid: b, distance_cells })
+        Ok(Self {
+            grid: b,
+            distance_cells,
+        })
     }
 }
 
@@ -352,7 +376,10 @@ impl MarchExact {
         let b = Blocking::new(grid, config)?;
         let g = b.geometry;
         let distance_cells = distance_transform(g.width(), g.height(), |i| b.blocks[i]);
-        Ok(Self { grid: b, distance_cells })
+        Ok(Self {
+            grid: b,
+            distance_cells,
+        })
     }
 }
 
@@ -382,7 +409,8 @@ impl RayCast for MarchExact {
             if g.blocked(col, row).is_none() {
                 return g.max_range_m;
             }
-            let bound = self.distance_cells[(row * w + col) as usize] as f64 - std::f64::consts::SQRT_2;
+            let bound =
+                self.distance_cells[(row * w + col) as usize] as f64 - std::f64::consts::SQRT_2;
             if bound >= 1.0 {
                 t += bound;
                 continue;
@@ -434,13 +462,23 @@ mod tests {
 
     fn check(caster: &ExactCaster, origin: Point2, angle: f64, expected: f64) {
         let got = caster.cast(origin, angle);
-        assert!((got - expected).abs() < 1e-9, "cast from {origin:?} at {angle}: got {got}, want {expected}");
+        assert!(
+            (got - expected).abs() < 1e-9,
+            "cast from {origin:?} at {angle}: got {got}, want {expected}"
+        );
     }
 
     #[test]
     fn exact_hand_cases() {
         let grid = test_grid(Pose2::IDENTITY);
-        let c = ExactCaster::new(&grid, RayCastConfig { max_range_m: 10.0, unknown_blocks: false }).unwrap();
+        let c = ExactCaster::new(
+            &grid,
+            RayCastConfig {
+                max_range_m: 10.0,
+                unknown_blocks: false,
+            },
+        )
+        .unwrap();
         // From (1.05, 1.15) heading −x: the wall cell col 0 ends at x = 0.1.
         check(&c, Point2::new(1.05, 1.15), PI, 0.95);
         // Heading +x towards the block at col 20 (x = 2.0), row 11 (y in [1.1, 1.2)).
@@ -455,15 +493,36 @@ mod tests {
         // Leaving through the open top border: max range.
         check(&c, Point2::new(3.55, 2.05), PI / 2.0, 10.0);
         // Short max range clamps.
-        let short = ExactCaster::new(&grid, RayCastConfig { max_range_m: 0.5, unknown_blocks: false }).unwrap();
+        let short = ExactCaster::new(
+            &grid,
+            RayCastConfig {
+                max_range_m: 0.5,
+                unknown_blocks: false,
+            },
+        )
+        .unwrap();
         assert_eq!(short.cast(Point2::new(1.05, 1.15), PI), 0.5);
     }
 
     #[test]
     fn unknown_option_stops_rays() {
         let grid = test_grid(Pose2::IDENTITY);
-        let free = ExactCaster::new(&grid, RayCastConfig { max_range_m: 10.0, unknown_blocks: false }).unwrap();
-        let stop = ExactCaster::new(&grid, RayCastConfig { max_range_m: 10.0, unknown_blocks: true }).unwrap();
+        let free = ExactCaster::new(
+            &grid,
+            RayCastConfig {
+                max_range_m: 10.0,
+                unknown_blocks: false,
+            },
+        )
+        .unwrap();
+        let stop = ExactCaster::new(
+            &grid,
+            RayCastConfig {
+                max_range_m: 10.0,
+                unknown_blocks: true,
+            },
+        )
+        .unwrap();
         // From (1.05, 2.45) heading −x: unknown cols 5..8 end at x = 0.8.
         assert!((stop.cast(Point2::new(1.05, 2.45), PI) - 0.25).abs() < 1e-9);
         assert!(free.cast(Point2::new(1.05, 2.45), PI) > 0.25);
@@ -473,27 +532,59 @@ mod tests {
     fn bad_max_range_is_an_error() {
         let grid = test_grid(Pose2::IDENTITY);
         for bad in [0.0, -1.0, f64::NAN] {
-            assert!(ExactCaster::new(&grid, RayCastConfig { max_range_m: bad, unknown_blocks: false }).is_err());
-            assert!(MarchExact::new(&grid, RayCastConfig { max_range_m: bad, unknown_blocks: false }).is_err());
+            assert!(
+                ExactCaster::new(
+                    &grid,
+                    RayCastConfig {
+                        max_range_m: bad,
+                        unknown_blocks: false
+                    }
+                )
+                .is_err()
+            );
+            assert!(
+                MarchExact::new(
+                    &grid,
+                    RayCastConfig {
+                        max_range_m: bad,
+                        unknown_blocks: false
+                    }
+                )
+                .is_err()
+            );
         }
     }
 
     /// Errors of `backend` against the exact reference on seeded random rays, in cells.
-    fn errors_against_exact(grid: &OccupancyGrid, backend: Backend, n: usize, seed: u64) -> Vec<f64> {
-        let config = RayCastConfig { max_range_m: 3.0, unknown_blocks: false };
+    fn errors_against_exact(
+        grid: &OccupancyGrid,
+        backend: Backend,
+        n: usize,
+        seed: u64,
+    ) -> Vec<f64> {
+        let config = RayCastConfig {
+            max_range_m: 3.0,
+            unknown_blocks: false,
+        };
         let exact = ExactCaster::new(grid, config).unwrap();
         let other = backend.build(grid, config).unwrap();
         let g = grid.geometry();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut errs = Vec::with_capacity(n);
         while errs.len() < n {
-            let cell = CellIndex { col: rng.random_range(0..g.width()), row: rng.random_range(0..g.height()) };
+            let cell = CellIndex {
+                col: rng.random_range(0..g.width()),
+                row: rng.random_range(0..g.height()),
+            };
             if grid.get(cell) != CellState::Free {
                 continue;
             }
             let c = g.center_of(cell);
             let jitter = g.resolution_m() * 0.49;
-            let p = Point2::new(c.x + rng.random_range(-jitter..jitter), c.y + rng.random_range(-jitter..jitter));
+            let p = Point2::new(
+                c.x + rng.random_range(-jitter..jitter),
+                c.y + rng.random_range(-jitter..jitter),
+            );
             let a = rng.random_range(-PI..PI);
             errs.push((other.cast(p, a) - exact.cast(p, a)).abs() / g.resolution_m());
         }
@@ -502,10 +593,19 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // 3.14 is the Stata basement map's origin yaw.
     fn march_exact_equals_exact() {
-        for origin in [Pose2::IDENTITY, Pose2::new(25.9, 48.5, 3.14), Pose2::new(-3.0, 2.0, 0.7)] {
+        for origin in [
+            Pose2::IDENTITY,
+            Pose2::new(25.9, 48.5, 3.14),
+            Pose2::new(-3.0, 2.0, 0.7),
+        ] {
             let errs = errors_against_exact(&test_grid(origin), Backend::MarchExact, 5000, 7);
-            assert!(*errs.last().unwrap() < 1e-6, "max error {} cells", errs.last().unwrap());
+            assert!(
+                *errs.last().unwrap() < 1e-6,
+                "max error {} cells",
+                errs.last().unwrap()
+            );
         }
     }
 
@@ -513,23 +613,50 @@ mod tests {
     fn ray_marching_within_tolerance() {
         // Ray marching slips past isolated single cells (as RangeLibc's does), so its
         // tolerance is stated for maps of continuous walls.
-        let errs = errors_against_exact(&grid_with(Pose2::new(1.0, -2.0, 0.3), false), Backend::RayMarching, 5000, 11);
+        let errs = errors_against_exact(
+            &grid_with(Pose2::new(1.0, -2.0, 0.3), false),
+            Backend::RayMarching,
+            5000,
+            11,
+        );
         let p = |q: f64| errs[((errs.len() - 1) as f64 * q) as usize];
-        eprintln!("p50 {} p90 {} p95 {} p99 {}", p(0.5), p(0.9), p(0.95), p(0.99));
-        assert!(p(0.95) <= 1.5 && p(0.99) <= 3.0, "p95 {} p99 {}", p(0.95), p(0.99));
+        eprintln!(
+            "p50 {} p90 {} p95 {} p99 {}",
+            p(0.5),
+            p(0.9),
+            p(0.95),
+            p(0.99)
+        );
+        assert!(
+            p(0.95) <= 1.5 && p(0.99) <= 3.0,
+            "p95 {} p99 {}",
+            p(0.95),
+            p(0.99)
+        );
     }
 
     #[test]
     fn batch_matches_single_casts() {
         let grid = test_grid(Pose2::IDENTITY);
         let c = MarchExact::new(&grid, RayCastConfig::default()).unwrap();
-        let poses: Vec<Pose2> = (0..300).map(|i| Pose2::new(0.5 + (i % 30) as f64 * 0.1, 0.5 + (i / 30) as f64 * 0.2, i as f64 * 0.1)).collect();
+        let poses: Vec<Pose2> = (0..300)
+            .map(|i| {
+                Pose2::new(
+                    0.5 + (i % 30) as f64 * 0.1,
+                    0.5 + (i / 30) as f64 * 0.2,
+                    i as f64 * 0.1,
+                )
+            })
+            .collect();
         let beams: Vec<f64> = (0..7).map(|j| -1.5 + j as f64 * 0.5).collect();
         let mut out = vec![0.0; poses.len() * beams.len()];
         c.cast_batch(&poses, &beams, &mut out);
         for (i, p) in poses.iter().enumerate() {
             for (j, a) in beams.iter().enumerate() {
-                assert_eq!(out[i * beams.len() + j], c.cast(p.translation(), p.theta + a) as f32);
+                assert_eq!(
+                    out[i * beams.len() + j],
+                    c.cast(p.translation(), p.theta + a) as f32
+                );
             }
         }
     }

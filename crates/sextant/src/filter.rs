@@ -1,0 +1,440 @@
+//! The particle filter: a particle set in structure-of-arrays form with log-space weights,
+//! prediction, one weighting per scan, estimate and systematic resampling.
+//!
+//! - Weights are kept as normalised log weights: after every weighting,
+//!   `ℓᵢ ← ℓᵢ + squash · log p(z | xᵢ)` and then `ℓᵢ ← ℓᵢ − logsumexp(ℓ)` (so Σ exp ℓᵢ = 1).
+//! - Resampling is systematic (low variance, Probabilistic Robotics Table 4.4), O(N),
+//!   triggered when the effective sample size `1 / Σ wᵢ²` falls below
+//!   `resample_ess_fraction · N`. It computes indices, then gathers.
+//! - The estimate is the weighted mean of x and y and the weighted **circular** mean of θ,
+//!   with a 3×3 weighted covariance whose heading terms use wrapped differences from the
+//!   circular mean.
+//!
+//! Determinism: prediction draws noise in fixed chunks of [`RNG_CHUNK`] particles, each
+//! with its own generator seeded from the filter's master generator in chunk order, so
+//! the result does not depend on how rayon schedules the chunks or on the thread count.
+
+use crate::geom::{Pose2, angle_diff, circular_mean, wrap_angle};
+use crate::models::{BeamTable, MotionModel, OdomStep};
+use crate::raycast::RayCast;
+use rand::{Rng, RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+
+/// Particles per RNG stream in prediction.
+pub const RNG_CHUNK: usize = 1024;
+
+/// Filter settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterConfig {
+    /// Number of particles. By default 1000.
+    pub particles: usize,
+    /// Beams used per scan, selected evenly over the field of view. By default 61.
+    pub beams: usize,
+    /// Resample when ESS < this fraction of N. By default 0.5.
+    pub resample_ess_fraction: f64,
+    /// Exponent applied to the scan likelihood (the report's fourth root). By default 0.25.
+    pub squash: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        Self {
+            particles: 1000,
+            beams: 61,
+            resample_ess_fraction: 0.5,
+            squash: 0.25,
+        }
+    }
+}
+
+/// The particle set: parallel arrays, private so that they stay the same length.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParticleSet {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    theta: Vec<f64>,
+    log_weight: Vec<f64>,
+}
+
+impl ParticleSet {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    /// Pose of particle `i`.
+    pub fn pose(&self, i: usize) -> Pose2 {
+        Pose2 {
+            x: self.x[i],
+            y: self.y[i],
+            theta: self.theta[i],
+        }
+    }
+    /// All poses (allocates).
+    pub fn poses(&self) -> Vec<Pose2> {
+        (0..self.len()).map(|i| self.pose(i)).collect()
+    }
+    /// Normalised log weights.
+    pub fn log_weights(&self) -> &[f64] {
+        &self.log_weight
+    }
+    /// Normalised weights (allocates).
+    pub fn weights(&self) -> Vec<f64> {
+        self.log_weight.iter().map(|l| l.exp()).collect()
+    }
+    fn resize(&mut self, n: usize) {
+        self.x.resize(n, 0.0);
+        self.y.resize(n, 0.0);
+        self.theta.resize(n, 0.0);
+        self.log_weight.clear();
+        self.log_weight.resize(n, -(n as f64).ln());
+    }
+}
+
+/// Mean pose and covariance of the set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Weighted mean (x, y) and circular mean heading.
+    pub pose: Pose2,
+    /// Covariance of (x, y, θ), row-major; heading terms from wrapped differences.
+    pub covariance: [[f64; 3]; 3],
+}
+
+/// The filter: particles, settings and the master RNG.
+#[derive(Debug, Clone)]
+pub struct ParticleFilter {
+    config: FilterConfig,
+    set: ParticleSet,
+    rng: Xoshiro256PlusPlus,
+    laser_poses: Vec<Pose2>,
+    ranges: Vec<f32>,
+    scratch: Vec<f64>,
+}
+
+impl ParticleFilter {
+    /// A filter with no particles yet; `seed` fixes every random draw.
+    pub fn new(config: FilterConfig, seed: u64) -> Self {
+        Self {
+            config,
+            set: ParticleSet::default(),
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+            laser_poses: Vec::new(),
+            ranges: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &FilterConfig {
+        &self.config
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &ParticleSet {
+        &self.set
+    }
+
+    /// Draws `config.particles` particles from a Gaussian around `mean` with standard
+    /// deviations `sigma` = (x m, y m, θ rad); weights uniform.
+    pub fn init_gaussian(&mut self, mean: Pose2, sigma: [f64; 3]) {
+        let n = self.config.particles.max(1);
+        self.set.resize(n);
+        for i in 0..n {
+            let (a, b, c): (f64, f64, f64) = (
+                StandardNormal.sample(&mut self.rng),
+                StandardNormal.sample(&mut self.rng),
+                StandardNormal.sample(&mut self.rng),
+            );
+            self.set.x[i] = mean.x + a * sigma[0];
+            self.set.y[i] = mean.y + b * sigma[1];
+            self.set.theta[i] = wrap_angle(mean.theta + c * sigma[2]);
+        }
+    }
+
+    /// Sets the particles to the given poses with uniform weights.
+    pub fn set_poses(&mut self, poses: &[Pose2]) {
+        self.set.resize(poses.len());
+        for (i, p) in poses.iter().enumerate() {
+            self.set.x[i] = p.x;
+            self.set.y[i] = p.y;
+            self.set.theta[i] = p.theta;
+        }
+    }
+
+    /// Moves every particle by one odometry step.
+    pub fn predict(&mut self, model: &MotionModel, step: &OdomStep) {
+        let n = self.set.len();
+        let seeds: Vec<u64> = (0..n.div_ceil(RNG_CHUNK))
+            .map(|_| self.rng.next_u64())
+            .collect();
+        let s = &mut self.set;
+        s.x.par_chunks_mut(RNG_CHUNK)
+            .zip(s.y.par_chunks_mut(RNG_CHUNK))
+            .zip(s.theta.par_chunks_mut(RNG_CHUNK))
+            .zip(seeds.par_iter())
+            .for_each(|(((xs, ys), ts), &seed)| {
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+                for ((x, y), t) in xs.iter_mut().zip(ys.iter_mut()).zip(ts.iter_mut()) {
+                    let p = model.sample(
+                        Pose2 {
+                            x: *x,
+                            y: *y,
+                            theta: *t,
+                        },
+                        step,
+                        &mut rng,
+                    );
+                    (*x, *y, *t) = (p.x, p.y, p.theta);
+                }
+            });
+    }
+
+    /// Weighs every particle with one scan: casts `beam_angles_rad` (laser frame) from each
+    /// particle's laser pose (`particle ⊕ base_from_laser`) and adds
+    /// `squash · Σ ln T[zⱼ][dⱼ]` to its log weight, then normalises.
+    /// `measured_cells[j]` is beam j's measured range as a table cell.
+    /// Returns the mean (over particles, weighted by the prior) of the per-beam
+    /// log-likelihood, a normalised fit measure.
+    pub fn weigh(
+        &mut self,
+        caster: &dyn RayCast,
+        table: &BeamTable,
+        base_from_laser: Pose2,
+        beam_angles_rad: &[f64],
+        measured_cells: &[usize],
+    ) -> f64 {
+        let n = self.set.len();
+        let k = beam_angles_rad.len();
+        if n == 0 || k == 0 {
+            return 0.0;
+        }
+        self.laser_poses.clear();
+        self.laser_poses
+            .extend((0..n).map(|i| self.set.pose(i).compose(base_from_laser)));
+        self.ranges.resize(n * k, 0.0);
+        caster.cast_batch(&self.laser_poses, beam_angles_rad, &mut self.ranges);
+        self.scratch.resize(n, 0.0);
+        self.scratch
+            .par_iter_mut()
+            .zip(self.ranges.par_chunks(k))
+            .for_each(|(ll, ranges)| *ll = table.scan_log_likelihood(measured_cells, ranges));
+        let squash = self.config.squash;
+        let mut prior_mean = 0.0;
+        for (lw, ll) in self.set.log_weight.iter_mut().zip(&self.scratch) {
+            prior_mean += lw.exp() * ll;
+            *lw += squash * ll;
+        }
+        normalise_log(&mut self.set.log_weight);
+        prior_mean / k as f64
+    }
+
+    /// Effective sample size 1 / Σ wᵢ².
+    pub fn ess(&self) -> f64 {
+        let s: f64 = self.set.log_weight.iter().map(|l| (2.0 * l).exp()).sum();
+        if s > 0.0 { 1.0 / s } else { 0.0 }
+    }
+
+    /// Resamples (systematic) when ESS < fraction · N. Returns whether it did.
+    pub fn resample_if_needed(&mut self) -> bool {
+        let n = self.set.len();
+        if n == 0 || self.ess() >= self.config.resample_ess_fraction * n as f64 {
+            return false;
+        }
+        self.resample();
+        true
+    }
+
+    /// Systematic resampling: one uniform u₀ ∈ [0, 1/N), pointers u₀ + j/N.
+    pub fn resample(&mut self) {
+        let n = self.set.len();
+        if n == 0 {
+            return;
+        }
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.random::<f64>() * step;
+        let mut indices = Vec::with_capacity(n);
+        let mut cumulative = self.set.log_weight[0].exp();
+        let mut i = 0;
+        for _ in 0..n {
+            while u > cumulative && i + 1 < n {
+                i += 1;
+                cumulative += self.set.log_weight[i].exp();
+            }
+            indices.push(i);
+            u += step;
+        }
+        let gather = |v: &Vec<f64>| indices.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        self.set.x = gather(&self.set.x);
+        self.set.y = gather(&self.set.y);
+        self.set.theta = gather(&self.set.theta);
+        self.set
+            .log_weight
+            .iter_mut()
+            .for_each(|l| *l = -(n as f64).ln());
+    }
+
+    /// The weighted mean and covariance of the whole set (`None` when empty).
+    pub fn estimate(&self) -> Option<Estimate> {
+        let s = &self.set;
+        if s.is_empty() {
+            return None;
+        }
+        let w = s.weights();
+        let total: f64 = w.iter().sum();
+        let mx = s.x.iter().zip(&w).map(|(x, w)| x * w).sum::<f64>() / total;
+        let my = s.y.iter().zip(&w).map(|(y, w)| y * w).sum::<f64>() / total;
+        // A set whose headings cancel has no circular mean; fall back to the best particle.
+        let mt = circular_mean(&s.theta, &w).unwrap_or_else(|| {
+            let best = (0..s.len())
+                .max_by(|&a, &b| w[a].total_cmp(&w[b]))
+                .unwrap_or(0);
+            s.theta[best]
+        });
+        let mut c = [[0.0; 3]; 3];
+        for i in 0..s.len() {
+            let d = [s.x[i] - mx, s.y[i] - my, angle_diff(s.theta[i], mt)];
+            for (r, row) in c.iter_mut().enumerate() {
+                for (col, v) in row.iter_mut().enumerate() {
+                    *v += w[i] * d[r] * d[col];
+                }
+            }
+        }
+        for row in &mut c {
+            for v in row.iter_mut() {
+                *v /= total;
+            }
+        }
+        Some(Estimate {
+            pose: Pose2::new(mx, my, mt),
+            covariance: c,
+        })
+    }
+}
+
+/// `ℓᵢ ← ℓᵢ − logsumexp(ℓ)`. A set whose weights all underflowed (or went NaN) is reset
+/// to uniform rather than left degenerate.
+fn normalise_log(log_weight: &mut [f64]) {
+    let max = log_weight.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        let u = -(log_weight.len() as f64).ln();
+        log_weight.iter_mut().for_each(|l| *l = u);
+        return;
+    }
+    let lse = max + log_weight.iter().map(|l| (l - max).exp()).sum::<f64>().ln();
+    log_weight.iter_mut().for_each(|l| *l -= lse);
+}
+
+/// Draws a standard-normal triple (helper for callers that perturb poses).
+pub fn normal3<R: Rng + ?Sized>(rng: &mut R) -> [f64; 3] {
+    [
+        StandardNormal.sample(rng),
+        StandardNormal.sample(rng),
+        StandardNormal.sample(rng),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn estimate_is_circular_and_weighted() {
+        let mut f = ParticleFilter::new(FilterConfig::default(), 1);
+        f.set_poses(&[
+            Pose2::new(0.0, 0.0, PI - 0.1),
+            Pose2::new(2.0, 4.0, -PI + 0.1),
+        ]);
+        let e = f.estimate().unwrap();
+        assert_abs_diff_eq!(e.pose.x, 1.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(e.pose.y, 2.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(e.pose.theta.abs(), PI, epsilon = 1e-12);
+        // Var(x) = 1, Var(y) = 4, Cov(x, y) = 2, Var(θ) = 0.01 (wrapped, not ~π²).
+        assert_abs_diff_eq!(e.covariance[0][0], 1.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(e.covariance[1][1], 4.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(e.covariance[0][1], 2.0, epsilon = 1e-12);
+        assert_abs_diff_eq!(e.covariance[2][2], 0.01, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn systematic_resampling_counts() {
+        // Weights 0.1, 0.2, 0.3, 0.4 with N = 10: systematic resampling gives each
+        // particle floor or ceil of N·w copies.
+        let mut f = ParticleFilter::new(
+            FilterConfig {
+                particles: 10,
+                ..Default::default()
+            },
+            3,
+        );
+        let poses: Vec<Pose2> = (0..10).map(|i| Pose2::new(i as f64, 0.0, 0.0)).collect();
+        f.set_poses(&poses);
+        let w = [0.1, 0.2, 0.3, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for (l, w) in f.set.log_weight.iter_mut().zip(w) {
+            *l = if w > 0.0 {
+                f64::ln(w)
+            } else {
+                f64::NEG_INFINITY
+            };
+        }
+        f.resample();
+        for (i, expected) in [1.0, 2.0, 3.0, 4.0].iter().enumerate() {
+            let copies = f.set.x.iter().filter(|&&x| x == i as f64).count() as f64;
+            assert!(
+                (copies - expected).abs() <= 1.0,
+                "particle {i}: {copies} copies"
+            );
+        }
+        assert_eq!(f.set.x.iter().filter(|&&x| x >= 4.0).count(), 0);
+        assert_abs_diff_eq!(f.ess(), 10.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn normalise_handles_underflow() {
+        let mut l = vec![-1e308, f64::NEG_INFINITY, -f64::MAX];
+        normalise_log(&mut l);
+        let s: f64 = l.iter().map(|x| x.exp()).sum();
+        assert_abs_diff_eq!(s, 1.0, epsilon = 1e-12);
+        let mut l = vec![-1000.0, -1001.0];
+        normalise_log(&mut l);
+        assert_abs_diff_eq!(l[0].exp() + l[1].exp(), 1.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn prediction_is_thread_count_independent() {
+        let model = MotionModel::default();
+        let step = OdomStep {
+            dt_s: 0.02,
+            speed_mps: 5.0,
+            yaw_rate_rps: 0.3,
+            delta: Pose2::IDENTITY,
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut f = ParticleFilter::new(
+                    FilterConfig {
+                        particles: 5000,
+                        ..Default::default()
+                    },
+                    9,
+                );
+                f.init_gaussian(Pose2::new(1.0, 2.0, 0.5), [0.1, 0.1, 0.05]);
+                for _ in 0..5 {
+                    f.predict(&model, &step);
+                }
+                f.particles().poses()
+            })
+        };
+        assert_eq!(run(1), run(2));
+    }
+}

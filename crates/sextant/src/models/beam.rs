@@ -1,0 +1,325 @@
+//! The seed report's beam sensor model, precomputed as a table (../SEED.md; Probabilistic
+//! Robotics, Table 6.1, discretised).
+//!
+//! Rows are the measured range z, columns the expected range d, both in **table cells**
+//! 0..W−1 with z_max = W−1. For each column d:
+//! - p_hit(z) = exp(−(z − d)² / (2 σ_hit²)), normalised to sum 1 over z (eq. 3);
+//! - p_short(z) = (2/d)(1 − z/d) for z ≤ d and d > 0, else 0 (eq. 4);
+//! - p_max(z) = 1 if z = z_max, else 0 (eq. 5);
+//! - p_rand(z) = 1 / z_max (eq. 6);
+//! - p = α_hit p_hit + α_short p_short + α_max p_max + α_rand p_rand, then the column is
+//!   normalised to sum 1.
+//!
+//! Ranges in metres map to table cells by `cell_m` (by default one map cell, as the report
+//! does) and round to the nearest cell; anything at or beyond max range, and no-returns,
+//! land in the last row/column. The scan log-likelihood is
+//! `squash · Σ_beams log T[z][d]` (the report's fractional exponent, default 1/4).
+
+/// Errors from building a table.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum BeamModelError {
+    /// Width below 2.
+    #[error("table width must be at least 2, got {0}")]
+    BadWidth(usize),
+    /// σ_hit not finite and positive.
+    #[error("sigma_hit_cells must be finite and > 0, got {0}")]
+    BadSigma(f64),
+    /// A mixture weight is negative or not finite, or all are zero.
+    #[error("mixture weights must be finite, >= 0 and not all zero, got {0:?}")]
+    BadAlphas([f64; 4]),
+    /// Cell size not finite and positive.
+    #[error("cell_m must be finite and > 0, got {0}")]
+    BadCell(f64),
+}
+
+/// Parameters of the beam model. Defaults are the report's values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamModelParams {
+    /// σ_hit, table cells. By default 8.0.
+    pub sigma_hit_cells: f64,
+    /// α_hit. By default 0.74.
+    pub alpha_hit: f64,
+    /// α_short. By default 0.07.
+    pub alpha_short: f64,
+    /// α_max. By default 0.07.
+    pub alpha_max: f64,
+    /// α_rand. By default 0.12.
+    pub alpha_rand: f64,
+}
+
+impl Default for BeamModelParams {
+    fn default() -> Self {
+        Self::seed_report()
+    }
+}
+
+impl BeamModelParams {
+    /// The report's values: σ_hit = 8 cells, α = 0.74, 0.07, 0.07, 0.12.
+    pub fn seed_report() -> Self {
+        Self {
+            sigma_hit_cells: 8.0,
+            alpha_hit: 0.74,
+            alpha_short: 0.07,
+            alpha_max: 0.07,
+            alpha_rand: 0.12,
+        }
+    }
+
+    fn validate(&self) -> Result<(), BeamModelError> {
+        if !(self.sigma_hit_cells.is_finite() && self.sigma_hit_cells > 0.0) {
+            return Err(BeamModelError::BadSigma(self.sigma_hit_cells));
+        }
+        let a = [
+            self.alpha_hit,
+            self.alpha_short,
+            self.alpha_max,
+            self.alpha_rand,
+        ];
+        if a.iter().any(|x| !(x.is_finite() && *x >= 0.0)) || a.iter().sum::<f64>() <= 0.0 {
+            return Err(BeamModelError::BadAlphas(a));
+        }
+        Ok(())
+    }
+}
+
+/// The precomputed table T[z][d] and its log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BeamTable {
+    width: usize,
+    cell_m: f64,
+    inv_cell_m: f64,
+    /// Row-major by z: `prob[z * width + d]`.
+    prob: Vec<f64>,
+    /// `ln prob`, same layout, as f32 for cache footprint.
+    log_prob: Vec<f32>,
+}
+
+impl BeamTable {
+    /// Builds the table of `width` cells of `cell_m` metres each.
+    pub fn new(
+        params: &BeamModelParams,
+        width: usize,
+        cell_m: f64,
+    ) -> Result<Self, BeamModelError> {
+        params.validate()?;
+        if width < 2 {
+            return Err(BeamModelError::BadWidth(width));
+        }
+        if !(cell_m.is_finite() && cell_m > 0.0) {
+            return Err(BeamModelError::BadCell(cell_m));
+        }
+        let w = width;
+        let z_max = (w - 1) as f64;
+        let mut prob = vec![0.0; w * w];
+        let mut hit = vec![0.0; w];
+        for d in 0..w {
+            let df = d as f64;
+            for (z, h) in hit.iter_mut().enumerate() {
+                let e = z as f64 - df;
+                *h = (-(e * e) / (2.0 * params.sigma_hit_cells * params.sigma_hit_cells)).exp();
+            }
+            let hit_sum: f64 = hit.iter().sum();
+            for z in 0..w {
+                let zf = z as f64;
+                let p_hit = hit[z] / hit_sum;
+                let p_short = if d > 0 && zf <= df {
+                    2.0 / df * (1.0 - zf / df)
+                } else {
+                    0.0
+                };
+                let p_max = if z == w - 1 { 1.0 } else { 0.0 };
+                let p_rand = 1.0 / z_max;
+                prob[z * w + d] = params.alpha_hit * p_hit
+                    + params.alpha_short * p_short
+                    + params.alpha_max * p_max
+                    + params.alpha_rand * p_rand;
+            }
+            let col_sum: f64 = (0..w).map(|z| prob[z * w + d]).sum();
+            for z in 0..w {
+                prob[z * w + d] /= col_sum;
+            }
+        }
+        let log_prob = prob.iter().map(|p| p.ln() as f32).collect();
+        Ok(Self {
+            width,
+            cell_m,
+            inv_cell_m: 1.0 / cell_m,
+            prob,
+            log_prob,
+        })
+    }
+
+    /// The contract's default width for a max range: round(max_range_m / cell_m) + 1.
+    pub fn default_width(max_range_m: f64, cell_m: f64) -> usize {
+        (max_range_m / cell_m).round().max(1.0) as usize + 1
+    }
+
+    /// W.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Size of a table cell, metres.
+    pub fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+
+    /// The max range the table covers, metres ((W − 1) · cell_m).
+    pub fn max_range_m(&self) -> f64 {
+        (self.width - 1) as f64 * self.cell_m
+    }
+
+    /// T[z][d].
+    pub fn prob(&self, z: usize, d: usize) -> f64 {
+        self.prob[z * self.width + d]
+    }
+
+    /// Row z (all d), for writing.
+    pub fn row(&self, z: usize) -> &[f64] {
+        &self.prob[z * self.width..(z + 1) * self.width]
+    }
+
+    /// The table cell of a range in metres: nearest cell, clamped to [0, W−1]; NaN and
+    /// +inf go to the last cell (no-return).
+    #[inline]
+    pub fn cell_of_range(&self, range_m: f64) -> usize {
+        let c = (range_m * self.inv_cell_m).round();
+        if c >= 0.0 && c < (self.width - 1) as f64 {
+            c as usize
+        } else if c < 0.0 {
+            0
+        } else {
+            self.width - 1
+        }
+    }
+
+    /// ln T[z][d] for a measured and an expected range in metres.
+    #[inline]
+    pub fn log_prob_m(&self, measured_m: f64, expected_m: f64) -> f64 {
+        let z = self.cell_of_range(measured_m);
+        let d = self.cell_of_range(expected_m);
+        self.log_prob[z * self.width + d] as f64
+    }
+
+    /// Σ_j ln T[z_j][d_j] for measured table cells `z` and expected ranges in metres.
+    #[inline]
+    pub fn scan_log_likelihood(&self, measured_cells: &[usize], expected_m: &[f32]) -> f64 {
+        let w = self.width;
+        let mut sum = 0.0_f64;
+        for (&z, &d_m) in measured_cells.iter().zip(expected_m) {
+            let d = self.cell_of_range(d_m as f64);
+            sum += self.log_prob[z * w + d] as f64;
+        }
+        sum
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_abs_diff_eq;
+
+    #[test]
+    fn columns_sum_to_one() {
+        let t = BeamTable::new(&BeamModelParams::seed_report(), 201, 0.05).unwrap();
+        for d in 0..201 {
+            let s: f64 = (0..201).map(|z| t.prob(z, d)).sum();
+            assert!((s - 1.0).abs() < 1e-12, "column {d} sums to {s}");
+        }
+    }
+
+    /// W = 5, σ = 1, all α = 0.25: computed by hand from the equations.
+    #[test]
+    fn hand_computed_w5() {
+        let params = BeamModelParams {
+            sigma_hit_cells: 1.0,
+            alpha_hit: 0.25,
+            alpha_short: 0.25,
+            alpha_max: 0.25,
+            alpha_rand: 0.25,
+        };
+        let t = BeamTable::new(&params, 5, 1.0).unwrap();
+        let g = |e: f64| (-(e * e) / 2.0).exp();
+        // Column d = 2: hit weights g(−2), g(−1), g(0), g(1), g(2).
+        let hs: f64 = [-2.0, -1.0, 0.0, 1.0, 2.0].iter().map(|&e| g(e)).sum();
+        let short = [1.0, 0.5, 0.0, 0.0, 0.0]; // (2/2)(1 − z/2) for z ≤ 2
+        let raw: Vec<f64> = (0..5)
+            .map(|z| {
+                let hit = g(z as f64 - 2.0) / hs;
+                let max = if z == 4 { 1.0 } else { 0.0 };
+                0.25 * (hit + short[z] + max + 0.25)
+            })
+            .collect();
+        let total: f64 = raw.iter().sum();
+        for z in 0..5 {
+            assert_abs_diff_eq!(t.prob(z, 2), raw[z] / total, epsilon = 1e-14);
+        }
+        // Column d = 0: no short part; hit centred at 0.
+        let hs0: f64 = (0..5).map(|z| g(z as f64)).sum();
+        let raw0: Vec<f64> = (0..5)
+            .map(|z| 0.25 * (g(z as f64) / hs0 + if z == 4 { 1.0 } else { 0.0 } + 0.25))
+            .collect();
+        let total0: f64 = raw0.iter().sum();
+        for z in 0..5 {
+            assert_abs_diff_eq!(t.prob(z, 0), raw0[z] / total0, epsilon = 1e-14);
+        }
+    }
+
+    #[test]
+    fn range_to_cell_rules() {
+        let t = BeamTable::new(&BeamModelParams::seed_report(), 201, 0.05).unwrap();
+        assert_eq!(t.default_width_check(), 201);
+        for (range, cell) in [
+            (0.0, 0),
+            (0.024, 0),
+            (0.026, 1),
+            (9.99, 200),
+            (10.0, 200),
+            (50.0, 200),
+            (-1.0, 0),
+            (f64::INFINITY, 200),
+            (f64::NAN, 200),
+        ] {
+            assert_eq!(t.cell_of_range(range), cell, "range {range}");
+        }
+    }
+
+    #[test]
+    fn bad_params_are_errors() {
+        let ok = BeamModelParams::seed_report();
+        assert_eq!(
+            BeamTable::new(&ok, 1, 1.0).unwrap_err(),
+            BeamModelError::BadWidth(1)
+        );
+        assert!(
+            BeamTable::new(
+                &BeamModelParams {
+                    sigma_hit_cells: 0.0,
+                    ..ok
+                },
+                10,
+                1.0
+            )
+            .is_err()
+        );
+        assert!(
+            BeamTable::new(
+                &BeamModelParams {
+                    alpha_hit: -0.1,
+                    ..ok
+                },
+                10,
+                1.0
+            )
+            .is_err()
+        );
+        assert!(BeamTable::new(&ok, 10, f64::NAN).is_err());
+    }
+
+    impl BeamTable {
+        fn default_width_check(&self) -> usize {
+            BeamTable::default_width(self.max_range_m(), self.cell_m)
+        }
+    }
+}

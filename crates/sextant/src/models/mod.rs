@@ -1,0 +1,8 @@
+//! Motion and sensor models, each a small per-pose kernel plus the parameters that
+//! define it. The filter calls them over the whole particle set.
+
+pub mod beam;
+pub mod motion;
+
+pub use beam::{BeamModelError, BeamModelParams, BeamTable};
+pub use motion::{MotionModel, NoiseScaling, OdomDeltaParams, OdomStep, VelocityParams};

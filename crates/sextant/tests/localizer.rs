@@ -1,0 +1,435 @@
+//! End-to-end tests of the localizer on a small generated world: scans cast by the exact
+//! ray caster from the true laser pose, odometry with noise and bias.
+
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use sextant::localizer::{Localizer, LocalizerConfig, ScanResult};
+use sextant::map::{CellState, GridGeometry, OccupancyGrid};
+use sextant::msg::{LaserScan, Odometry, Stamp};
+use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
+use sextant::{Pose2, angle_diff};
+use std::f64::consts::PI;
+use std::sync::{Arc, Mutex};
+
+/// A 16 m × 10 m room at 0.05 m with walls, boxes and pillars (not symmetric).
+fn world_map() -> OccupancyGrid {
+    let g = GridGeometry::new(320, 200, 0.05, Pose2::new(-1.0, -2.0, 0.0)).unwrap();
+    OccupancyGrid::from_fn(g, |c| {
+        let (x, y) = (c.col as f64 * 0.05, c.row as f64 * 0.05);
+        let wall = x < 0.2 || y < 0.2 || x > 15.8 || y > 9.8;
+        let boxes = [
+            (3.5, 4.5, 4.5, 5.5),
+            (8.0, 4.2, 9.5, 5.0),
+            (11.5, 8.0, 12.5, 9.8),
+            (6.0, 8.0, 6.5, 9.8),
+        ];
+        let in_box = boxes
+            .iter()
+            .any(|&(x0, y0, x1, y1)| x >= x0 && x <= x1 && y >= y0 && y <= y1);
+        let pillar = [(13.5, 2.5), (2.0, 8.0), (7.0, 1.2)]
+            .iter()
+            .any(|&(px, py)| (x - px).hypot(y - py) < 0.25);
+        if wall || in_box || pillar {
+            CellState::Occupied
+        } else {
+            CellState::Free
+        }
+    })
+}
+
+/// The true pose (map frame) at time t on a loop through the free space, and its speed
+/// and yaw rate: an ellipse centred in the room.
+fn truth_at(t: f64) -> (Pose2, f64, f64) {
+    let (cx, cy, a, b) = (6.0, 3.0, 4.5, 2.2);
+    let w = 0.35; // rad/s along the parameter
+    let s = w * t;
+    let (x, y) = (cx + a * s.cos(), cy + b * s.sin());
+    let (dx, dy) = (-a * w * s.sin(), b * w * s.cos());
+    let (ddx, ddy) = (-a * w * w * s.cos(), -b * w * w * s.sin());
+    let speed = dx.hypot(dy);
+    let yaw_rate = (dx * ddy - dy * ddx) / (speed * speed);
+    (Pose2::new(x, y, dy.atan2(dx)), speed, yaw_rate)
+}
+
+struct Stream {
+    odometry: Vec<Odometry>,
+    scans: Vec<LaserScan>,
+    truth: Vec<(Stamp, Pose2)>,
+}
+
+fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
+    let map = world_map();
+    let caster = ExactCaster::new(
+        &map,
+        RayCastConfig {
+            max_range_m: 12.0,
+            unknown_blocks: false,
+        },
+    )
+    .unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let range_noise = Normal::new(0.0, 0.01).unwrap();
+    let speed_noise = Normal::new(0.0, 0.02).unwrap();
+    let yaw_noise = Normal::new(0.0, 0.01).unwrap();
+    // Odometry: 50 Hz, 3 % scale error, a yaw-rate bias, white noise; dead reckoning.
+    let mut odometry = Vec::new();
+    let mut odom_pose = Pose2::IDENTITY;
+    let dt = 0.02;
+    let n_odom = (duration_s / dt) as usize;
+    for k in 0..=n_odom {
+        let t = k as f64 * dt;
+        let (_, v, w) = truth_at(t);
+        let v_meas = 1.03 * v + speed_noise.sample(&mut rng);
+        let w_meas = w + 0.01 + yaw_noise.sample(&mut rng);
+        if k > 0 {
+            odom_pose = odom_pose.compose(sextant::localizer::arc_delta(v_meas, w_meas, dt));
+        }
+        odometry.push(Odometry {
+            stamp: Stamp::from_secs_f64(t),
+            pose: odom_pose,
+            speed_mps: v_meas,
+            yaw_rate_rps: w_meas,
+        });
+    }
+    // Scans: 40 Hz, 271 beams over 270°.
+    let (mut scans, mut truth) = (Vec::new(), Vec::new());
+    let n_scan = (duration_s / 0.025) as usize;
+    for k in 1..=n_scan {
+        let t = k as f64 * 0.025;
+        let (pose, _, _) = truth_at(t);
+        let laser = pose.compose(base_from_laser);
+        let angle_min = -0.75 * PI;
+        let inc = 1.5 * PI / 270.0;
+        let ranges = (0..271)
+            .map(|i| {
+                let r = caster.cast(
+                    laser.translation(),
+                    laser.theta + angle_min + i as f64 * inc,
+                );
+                if r >= 12.0 {
+                    30.0
+                } else {
+                    (r + range_noise.sample(&mut rng)).max(0.0) as f32 as f64
+                }
+            } as f32)
+            .collect();
+        scans.push(LaserScan {
+            stamp: Stamp::from_secs_f64(t),
+            angle_min_rad: angle_min,
+            angle_increment_rad: inc,
+            range_min_m: 0.05,
+            range_max_m: 30.0,
+            ranges_m: ranges,
+        });
+        truth.push((Stamp::from_secs_f64(t), pose));
+    }
+    Stream {
+        odometry,
+        scans,
+        truth,
+    }
+}
+
+fn config(base_from_laser: Pose2) -> LocalizerConfig {
+    LocalizerConfig {
+        base_from_laser,
+        ..Default::default()
+    }
+}
+
+/// Feeds both streams in stamp order (odometry first on ties) and flushes.
+fn run_sequential(loc: &mut Localizer, s: &Stream) -> Vec<ScanResult> {
+    let mut out = Vec::new();
+    let (mut i, mut j) = (0, 0);
+    while i < s.odometry.len() || j < s.scans.len() {
+        let take_odom =
+            j >= s.scans.len() || (i < s.odometry.len() && s.odometry[i].stamp <= s.scans[j].stamp);
+        if take_odom {
+            out.extend(loc.push_odometry(s.odometry[i]));
+            i += 1;
+        } else {
+            out.extend(loc.push_scan(s.scans[j].clone()));
+            j += 1;
+        }
+    }
+    out.extend(loc.flush());
+    out
+}
+
+/// Errors (position m, heading rad) per scan.
+fn errors(results: &[ScanResult], s: &Stream) -> Vec<(f64, f64, f64)> {
+    assert_eq!(results.len(), s.truth.len());
+    results
+        .iter()
+        .zip(&s.truth)
+        .map(|(r, (stamp, truth))| {
+            assert_eq!(r.stamp, *stamp);
+            let e = r.estimate.pose;
+            (
+                stamp.as_secs_f64(),
+                (e.x - truth.x).hypot(e.y - truth.y),
+                angle_diff(e.theta, truth.theta).abs(),
+            )
+        })
+        .collect()
+}
+
+/// The contract's convergence time: first t from which the error stays < 0.3 m and
+/// < 10° for 5 s (the window inside the run).
+fn converged_after(errs: &[(f64, f64, f64)]) -> Option<usize> {
+    let ok: Vec<bool> = errs
+        .iter()
+        .map(|&(_, p, h)| p < 0.3 && h < 10f64.to_radians())
+        .collect();
+    let end = errs.last()?.0;
+    (0..errs.len()).find(|&i| {
+        errs[i].0 + 5.0 <= end
+            && errs[i..]
+                .iter()
+                .zip(&ok[i..])
+                .take_while(|(e, _)| e.0 <= errs[i].0 + 5.0)
+                .all(|(_, &o)| o)
+    })
+}
+
+#[test]
+fn tracks_within_5cm_and_1deg_after_convergence() {
+    let s = make_stream(20.0, Pose2::new(0.27, 0.0, 0.0), 1);
+    let mut loc = Localizer::new(&world_map(), config(Pose2::new(0.27, 0.0, 0.0)), 7).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    assert!(results.iter().all(|r| !r.report.skipped));
+    let errs = errors(&results, &s);
+    let c = converged_after(&errs).expect("converges");
+    let worst_p = errs[c..].iter().map(|e| e.1).fold(0.0, f64::max);
+    let worst_h = errs[c..].iter().map(|e| e.2).fold(0.0, f64::max);
+    assert!(
+        worst_p < 0.05 && worst_h < 1f64.to_radians(),
+        "after convergence: worst {worst_p} m, {worst_h} rad"
+    );
+}
+
+#[test]
+fn converges_from_half_a_metre_off() {
+    let s = make_stream(15.0, Pose2::IDENTITY, 2);
+    let mut loc = Localizer::new(&world_map(), config(Pose2::IDENTITY), 8).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    let start = Pose2::new(p0.x + 0.35, p0.y - 0.35, p0.theta + 0.1);
+    loc.initialize(start, [0.5, 0.5, 0.2], Stamp(0));
+    let errs = errors(&run_sequential(&mut loc, &s), &s);
+    let c = converged_after(&errs).expect("converges");
+    assert!(errs[c].0 < 3.0, "converged only at {} s", errs[c].0);
+    let tail = &errs[errs.len() - 100..];
+    assert!(
+        tail.iter().all(|e| e.1 < 0.05),
+        "tail error {:?}",
+        tail.iter().map(|e| e.1).fold(0.0, f64::max)
+    );
+}
+
+#[test]
+fn two_threads_match_sequential_order() {
+    let s = make_stream(4.0, Pose2::IDENTITY, 3);
+    let (p0, _, _) = truth_at(0.0);
+    let make = || {
+        let mut loc = Localizer::new(&world_map(), config(Pose2::IDENTITY), 5).unwrap();
+        loc.initialize(p0, [0.1, 0.1, 0.05], Stamp(0));
+        loc
+    };
+    let mut seq = make();
+    let expected = run_sequential(&mut seq, &s);
+
+    let shared = Arc::new(Mutex::new(make()));
+    let results = Arc::new(Mutex::new(Vec::new()));
+    std::thread::scope(|scope| {
+        let (loc, out) = (shared.clone(), results.clone());
+        let odometry = &s.odometry;
+        scope.spawn(move || {
+            for o in odometry {
+                let r = loc.lock().unwrap().push_odometry(*o);
+                out.lock().unwrap().extend(r);
+            }
+        });
+        let (loc, out) = (shared.clone(), results.clone());
+        let scans = &s.scans;
+        scope.spawn(move || {
+            for sc in scans {
+                let r = loc.lock().unwrap().push_scan(sc.clone());
+                out.lock().unwrap().extend(r);
+                std::thread::yield_now();
+            }
+        });
+    });
+    let tail = shared.lock().unwrap().flush();
+    let mut got = results.lock().unwrap().clone();
+    got.extend(tail);
+    got.sort_by_key(|r| r.stamp);
+    assert_eq!(got.len(), expected.len());
+    for (a, b) in got.iter().zip(&expected) {
+        assert_eq!(a.stamp, b.stamp);
+        assert_eq!(a.estimate.pose, b.estimate.pose, "at {:?}", a.stamp);
+    }
+}
+
+fn small_localizer() -> Localizer {
+    let mut loc = Localizer::new(
+        &world_map(),
+        LocalizerConfig {
+            filter: sextant::FilterConfig {
+                particles: 50,
+                beams: 5,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        1,
+    )
+    .unwrap();
+    loc.initialize(Pose2::new(6.0, 3.0, 0.0), [0.1, 0.1, 0.05], Stamp(0));
+    loc
+}
+
+fn scan(t: f64, ranges: Vec<f32>) -> LaserScan {
+    LaserScan {
+        stamp: Stamp::from_secs_f64(t),
+        angle_min_rad: -1.0,
+        angle_increment_rad: 0.5,
+        range_min_m: 0.1,
+        range_max_m: 20.0,
+        ranges_m: ranges,
+    }
+}
+
+fn odom(t: f64) -> Odometry {
+    Odometry {
+        stamp: Stamp::from_secs_f64(t),
+        pose: Pose2::IDENTITY,
+        speed_mps: 0.0,
+        yaw_rate_rps: 0.0,
+    }
+}
+
+#[test]
+fn bad_beams_are_counted() {
+    let mut loc = small_localizer();
+    loc.push_odometry(odom(0.0));
+    loc.push_odometry(odom(1.0));
+    // Five beams: NaN, −inf, below min, +inf (no-return), a valid range.
+    let r = loc.push_scan(scan(
+        0.5,
+        vec![f32::NAN, f32::NEG_INFINITY, 0.05, f32::INFINITY, 3.0],
+    ));
+    assert_eq!(r.len(), 1);
+    let b = r[0].report.beams;
+    assert_eq!((b.nan, b.below_min, b.no_return, b.used), (1, 2, 1, 2));
+    assert!(!r[0].report.skipped);
+    // At or above range_max is a no-return too; negative is below min.
+    let r = loc.push_scan(scan(0.6, vec![20.0, 25.0, -1.0, 1.0, 2.0]));
+    let b = r[0].report.beams;
+    assert_eq!((b.nan, b.below_min, b.no_return, b.used), (0, 1, 2, 4));
+}
+
+#[test]
+fn scan_without_valid_beam_is_skipped_with_an_estimate() {
+    let mut loc = small_localizer();
+    loc.push_odometry(odom(0.0));
+    loc.push_odometry(odom(1.0));
+    let r = loc.push_scan(scan(0.5, vec![f32::NAN; 5]));
+    assert_eq!(r.len(), 1);
+    assert!(r[0].report.skipped);
+    assert!(r[0].estimate.pose.is_finite());
+    let r = loc.push_scan(scan(0.6, vec![]));
+    assert!(r[0].report.skipped);
+    assert_eq!(loc.counters().skipped_scans, 2);
+}
+
+#[test]
+fn time_going_backwards_is_rejected_and_counted() {
+    let mut loc = small_localizer();
+    loc.push_odometry(odom(1.0));
+    assert!(loc.push_odometry(odom(0.5)).is_empty());
+    assert!(loc.push_odometry(odom(1.0)).is_empty());
+    assert_eq!(loc.counters().odometry_time_backwards, 2);
+    assert_eq!(loc.push_scan(scan(0.8, vec![1.0; 5])).len(), 1);
+    assert!(loc.push_scan(scan(0.7, vec![1.0; 5])).is_empty());
+    assert!(loc.push_scan(scan(0.8, vec![1.0; 5])).is_empty());
+    assert_eq!(loc.counters().scan_time_backwards, 2);
+    let mut bad = odom(2.0);
+    bad.pose.x = f64::NAN;
+    assert!(loc.push_odometry(bad).is_empty());
+    assert_eq!(loc.counters().odometry_invalid, 1);
+}
+
+#[test]
+fn scan_newer_than_odometry_waits_then_interpolates() {
+    let mut loc = small_localizer();
+    loc.push_odometry(odom(0.0));
+    assert!(
+        loc.push_scan(scan(0.05, vec![1.0; 5])).is_empty(),
+        "waits for odometry"
+    );
+    assert_eq!(loc.pending_scans(), 1);
+    let r = loc.push_odometry(odom(0.1));
+    assert_eq!(r.len(), 1);
+    assert!(!r[0].report.extrapolated);
+    // With odometry stopped, a live caller's timeout releases scans by extrapolation.
+    assert!(loc.push_scan(scan(0.15, vec![1.0; 5])).is_empty());
+    assert!(loc.push_scan(scan(0.9, vec![1.0; 5])).is_empty());
+    let r = loc.flush_until(Stamp::from_secs_f64(0.5));
+    assert_eq!(r.len(), 1);
+    assert!(r[0].report.extrapolated);
+    assert_eq!(
+        loc.counters().odometry_stale,
+        0,
+        "0.05 s past the last odometry is within 0.1 s"
+    );
+    let r = loc.flush();
+    assert_eq!(r.len(), 1);
+    assert_eq!(
+        loc.counters().odometry_stale,
+        1,
+        "0.8 s past the last odometry exceeds 0.1 s"
+    );
+    assert_eq!(loc.counters().extrapolated, 2);
+}
+
+#[test]
+fn extrapolation_follows_the_twist() {
+    // Odometry moving at 1 m/s along x, stopping at t = 1; a scan at t = 1.05 with no
+    // more odometry is predicted 5 cm further with the deterministic model.
+    let mut loc = Localizer::new(
+        &world_map(),
+        LocalizerConfig {
+            filter: sextant::FilterConfig {
+                particles: 1,
+                beams: 5,
+                ..Default::default()
+            },
+            motion: sextant::models::MotionModel::Velocity(
+                sextant::models::VelocityParams::noiseless(),
+            ),
+            ..Default::default()
+        },
+        1,
+    )
+    .unwrap();
+    loc.initialize(Pose2::new(6.0, 3.0, 0.0), [0.0; 3], Stamp(0));
+    for k in 0..=10 {
+        let t = k as f64 * 0.1;
+        loc.push_odometry(Odometry {
+            stamp: Stamp::from_secs_f64(t),
+            pose: Pose2::new(t, 0.0, 0.0),
+            speed_mps: 1.0,
+            yaw_rate_rps: 0.0,
+        });
+    }
+    loc.push_scan(scan(1.05, vec![f32::NAN; 5]));
+    let r = loc.flush();
+    assert!(
+        (r[0].estimate.pose.x - 7.05).abs() < 1e-9,
+        "{:?}",
+        r[0].estimate.pose
+    );
+}
