@@ -1,0 +1,238 @@
+//! Ray casting: the expected range of a beam from a pose in the map.
+//!
+//! Semantics (../CONTRACT.md), shared by every backend:
+//! - a wall's surface is the boundary of its cell; the exact range is the distance from
+//!   the ray origin to where the ray **enters** the first blocking cell (0 if the origin
+//!   is inside one);
+//! - blocking cells are the occupied ones, plus the unknown ones when
+//!   [`RayCastConfig::unknown_blocks`] is set (by default unknown is free, as RangeLibc);
+//! - leaving the grid through its border returns `max_range_m`; so does an origin outside
+//!   the grid, a non-finite origin or angle, and any range beyond `max_range_m` (results
+//!   are clamped to `[0, max_range_m]`);
+//! - a max range that is not finite and positive is an error when the caster is built.
+//!
+//! Backends (each module states its memory, build cost and error model):
+//!
+//! | backend | module | error model |
+//! |---|---|---|
+//! | [`ExactCaster`] | [`exact`] | the reference (Amanatides–Woo in f64) |
+//! | [`Bresenham`] | [`bresenham`] | approximate: 8-connected cells, may slip through diagonal gaps |
+//! | [`RayMarching`] | [`marching`] | approximate: RangeLibc's sphere tracing on the EDT |
+//! | [`MarchExact`] | [`march_exact`] | exact: conservative EDT steps + exact finish |
+//! | [`Cddt`] (plain and pruned) | [`cddt`] | approximate: Walsh & Karaman's compressed directional distance transform |
+//! | [`Lut`] | [`lut`] | approximate: range per (cell, heading bin), u16 |
+//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours; the default) |
+//!
+//! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
+//! a batch the heading's sine and cosine are taken once per pose.
+
+mod cells;
+pub mod cone_step;
+pub mod exact;
+pub mod frame;
+pub mod march_exact;
+pub mod marching;
+
+pub use cone_step::ConeStep;
+pub use exact::ExactCaster;
+pub use march_exact::MarchExact;
+pub use marching::RayMarching;
+
+use crate::geom::{Point2, Pose2};
+use crate::map::OccupancyGrid;
+use rayon::prelude::*;
+
+/// Heading bins of the table backends unless told otherwise (RangeLibc's particle filter
+/// uses 112).
+pub const DEFAULT_THETA_BINS: usize = 112;
+
+/// The most heading bins a table backend accepts.
+pub const MAX_THETA_BINS: usize = 4096;
+
+/// Errors from building a ray caster.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum RayCastError {
+    /// max range must be finite and > 0.
+    #[error("max_range_m must be finite and > 0, got {0}")]
+    BadMaxRange(f64),
+    /// The heading bin count of a table backend is out of range.
+    #[error("theta_bins must be in 2..={MAX_THETA_BINS}, got {0}")]
+    BadThetaBins(usize),
+}
+
+/// What every backend is built from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayCastConfig {
+    /// Maximum range, metres. By default 10 m.
+    pub max_range_m: f64,
+    /// Treat unknown cells as walls. By default false (unknown is free).
+    pub unknown_blocks: bool,
+}
+
+impl Default for RayCastConfig {
+    fn default() -> Self {
+        Self {
+            max_range_m: 10.0,
+            unknown_blocks: false,
+        }
+    }
+}
+
+impl RayCastConfig {
+    fn validate(&self) -> Result<(), RayCastError> {
+        if self.max_range_m.is_finite() && self.max_range_m > 0.0 {
+            Ok(())
+        } else {
+            Err(RayCastError::BadMaxRange(self.max_range_m))
+        }
+    }
+}
+
+fn validate_bins(theta_bins: usize) -> Result<(), RayCastError> {
+    if (2..=MAX_THETA_BINS).contains(&theta_bins) {
+        Ok(())
+    } else {
+        Err(RayCastError::BadThetaBins(theta_bins))
+    }
+}
+
+/// Settings that only some backends use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BuildOptions {
+    /// Heading bins over 2π of the table backends (CDDT, LUT, ConeStep). By default
+    /// [`DEFAULT_THETA_BINS`].
+    pub theta_bins: usize,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        Self {
+            theta_bins: DEFAULT_THETA_BINS,
+        }
+    }
+}
+
+/// The backends a config can name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Backend {
+    /// [`ExactCaster`].
+    Exact,
+    /// [`RayMarching`].
+    RayMarching,
+    /// [`MarchExact`].
+    MarchExact,
+    /// [`ConeStep`]. The default: exact and the fastest exact one.
+    #[default]
+    ConeStep,
+}
+
+impl Backend {
+    /// Every backend, in a fixed order.
+    pub const ALL: [Backend; 4] = [
+        Backend::Exact,
+        Backend::RayMarching,
+        Backend::MarchExact,
+        Backend::ConeStep,
+    ];
+
+    /// The name used in configs and benchmark output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Exact => "exact",
+            Backend::RayMarching => "ray_marching",
+            Backend::MarchExact => "march_exact",
+            Backend::ConeStep => "cone_step",
+        }
+    }
+
+    /// Parses [`Self::name`].
+    pub fn from_name(name: &str) -> Option<Backend> {
+        Backend::ALL.into_iter().find(|b| b.name() == name)
+    }
+
+    /// Whether it returns the reference's ranges (up to float rounding).
+    pub fn is_exact(self) -> bool {
+        matches!(
+            self,
+            Backend::Exact | Backend::MarchExact | Backend::ConeStep
+        )
+    }
+
+    /// Builds this backend for a grid with the default [`BuildOptions`].
+    pub fn build(
+        self,
+        grid: &OccupancyGrid,
+        config: RayCastConfig,
+    ) -> Result<Box<dyn RayCast>, RayCastError> {
+        self.build_with(grid, config, BuildOptions::default())
+    }
+
+    /// Builds this backend for a grid.
+    pub fn build_with(
+        self,
+        grid: &OccupancyGrid,
+        config: RayCastConfig,
+        options: BuildOptions,
+    ) -> Result<Box<dyn RayCast>, RayCastError> {
+        Ok(match self {
+            Backend::Exact => Box::new(ExactCaster::new(grid, config)?),
+            Backend::RayMarching => Box::new(RayMarching::new(grid, config)?),
+            Backend::MarchExact => Box::new(MarchExact::new(grid, config)?),
+            Backend::ConeStep => Box::new(ConeStep::with_bins(grid, config, options.theta_bins)?),
+        })
+    }
+}
+
+/// A ray caster over one map.
+pub trait RayCast: Send + Sync {
+    /// Backend name.
+    fn name(&self) -> &'static str;
+
+    /// The max range it clamps to, metres.
+    fn max_range_m(&self) -> f64;
+
+    /// Heap bytes owned by its data structures.
+    fn heap_bytes(&self) -> usize;
+
+    /// Range in metres from `origin` (map frame) along heading `angle_rad` (map frame),
+    /// in `[0, max_range_m]`.
+    fn cast(&self, origin: Point2, angle_rad: f64) -> f64;
+
+    /// The filter pattern: for each laser pose `i` (map frame) and each beam angle `j`
+    /// (laser frame), writes the range to `out[i * beam_angles.len() + j]`, in metres.
+    /// Parallel over chunks of [`frame::BATCH_CHUNK`] poses; the result does not depend
+    /// on the thread count. A pose or beam that is not finite, or a pose outside the
+    /// grid, gives max range.
+    ///
+    /// # Panics
+    /// If `out.len() != laser_poses.len() * beam_angles_rad.len()`.
+    fn cast_batch(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
+        let k = beam_angles_rad.len();
+        assert_eq!(
+            out.len(),
+            laser_poses.len() * k,
+            "out must hold poses × beams"
+        );
+        if k == 0 {
+            return;
+        }
+        out.par_chunks_mut(frame::BATCH_CHUNK * k)
+            .zip(laser_poses.par_chunks(frame::BATCH_CHUNK))
+            .for_each(|(o, poses)| {
+                for (pose, row) in poses.iter().zip(o.chunks_mut(k)) {
+                    let origin = pose.translation();
+                    for (a, r) in beam_angles_rad.iter().zip(row.iter_mut()) {
+                        *r = self.cast(origin, pose.theta + a) as f32;
+                    }
+                }
+            });
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod testing;
+
+#[cfg(test)]
+mod tests;
