@@ -14,6 +14,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Benchmarks: ray casting and full filter steps.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Simulate a race on a generated track, localize, evaluate and write plots.
     Demo(cmd::demo::DemoArgs),
     /// Map tools.
@@ -24,6 +27,14 @@ enum Command {
     Model(ModelCommand),
     /// Simulate a drive on a map and write the sequence.
     Simulate(cmd::simulate::SimulateArgs),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Build, time and check every ray-casting backend on a map.
+    Raycast(cmd::bench::BenchRaycastArgs),
+    /// Full filter steps per second on a map.
+    Filter(cmd::bench::BenchFilterArgs),
 }
 
 #[derive(Subcommand)]
@@ -43,6 +54,8 @@ enum ModelCommand {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Bench(BenchCommand::Raycast(a)) => cmd::bench::run_raycast(a),
+        Command::Bench(BenchCommand::Filter(a)) => cmd::bench::run_filter(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Map(MapCommand::Info(a)) => cmd::map_info::run(a),
         Command::Map(MapCommand::Generate(a)) => cmd::map_generate::run(a),
