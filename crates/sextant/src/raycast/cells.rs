@@ -64,6 +64,25 @@ impl PaddedCells {
     }
 }
 
+/// Boundary wall cells (column, row): blocking, with a non-blocking 4-neighbour in the
+/// grid. A ray from free space enters one of them before any other blocking cell (its
+/// path is 4-connected).
+pub(crate) fn boundary_walls(blocks: &[bool], w: usize, h: usize) -> Vec<(usize, usize)> {
+    (0..w * h)
+        .filter(|&i| {
+            if !blocks[i] {
+                return false;
+            }
+            let (col, row) = (i % w, i / w);
+            (col > 0 && !blocks[i - 1])
+                || (col + 1 < w && !blocks[i + 1])
+                || (row > 0 && !blocks[i - w])
+                || (row + 1 < h && !blocks[i + w])
+        })
+        .map(|i| (i % w, i / w))
+        .collect()
+}
+
 /// `floor(EDT − √2)` as a byte, clamped to 0..=254 (a lower bound of the free distance).
 fn bound_byte(edt_cells: f32) -> u8 {
     let b = (f64::from(edt_cells) - std::f64::consts::SQRT_2 - 1e-3).floor();

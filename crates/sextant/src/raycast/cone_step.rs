@@ -58,13 +58,13 @@
 //! # Costs
 //! - Memory: B bytes per block + 1 byte per cell (blocking flags and isotropic bounds, with
 //!   a one-cell border). The block side is the smallest power of two that keeps the table
-//!   within [`TABLE_BUDGET_BYTES`] (48 MiB). MIT basement (1300², B = 112): s = 2,
-//!   47.3 MB + 1.7 MB.
+//!   within [`TABLE_BUDGET_BYTES`] (12 MiB). MIT basement (1300², B = 112): s = 4,
+//!   11.8 MB + 1.7 MB.
 //! - Build: an EDT, then per bin a sort of the wall registrations and one windowed query
 //!   per block, parallel over bins; O(B · (walls + blocks · window)).
 //! - Error model: exact (up to float rounding).
 
-use super::cells::{PaddedCells, march};
+use super::cells::{PaddedCells, boundary_walls, march};
 use super::exact::Blocking;
 use super::frame::{GridFrame, Kernel, Ray, floor_bin};
 use super::{Backend, RayCast, RayCastConfig, RayCastError};
@@ -73,8 +73,11 @@ use crate::map::OccupancyGrid;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 
-/// The most bytes the direction table may take; the block side grows to fit.
-pub const TABLE_BUDGET_BYTES: usize = 48 << 20;
+/// The most bytes the direction table may take; the block side grows to fit. 12 MiB
+/// gives 4 × 4 blocks on the MIT basement at 112 bins: about a third of the build time of
+/// 2 × 2 blocks for about 20 % slower casting (measured in CPU time on the basement's
+/// tight-cloud filter pattern).
+pub const TABLE_BUDGET_BYTES: usize = 12 << 20;
 
 /// Crossings of exact traversal before the bound is looked up again.
 const STRETCH: u32 = 6;
@@ -339,21 +342,7 @@ fn build_table(
     shift: u32,
     bins: usize,
 ) -> (Vec<u8>, Vec<BinConsts>) {
-    // Boundary wall cells: blocking with a non-blocking 4-neighbour in the grid. A ray from
-    // free space enters one of them before any other blocking cell.
-    let edges: Vec<(usize, usize)> = (0..w * h)
-        .filter(|&i| {
-            if !blocks[i] {
-                return false;
-            }
-            let (col, row) = (i % w, i / w);
-            (col > 0 && !blocks[i - 1])
-                || (col + 1 < w && !blocks[i + 1])
-                || (row > 0 && !blocks[i - w])
-                || (row + 1 < h && !blocks[i + w])
-        })
-        .map(|i| (i % w, i / w))
-        .collect();
+    let edges = boundary_walls(blocks, w, h);
     let side = 1usize << shift;
     let (bw, bh) = (w.div_ceil(side), h.div_ceil(side));
     let delta = TAU / bins as f64;

@@ -7,8 +7,8 @@
 //! - Build: an exact EDT (Felzenszwalb & Huttenlocher 2012), O(cells).
 //! - Error model: approximate. The step measures centre to centre, so it can land up to
 //!   about one cell inside a wall (the range is where it landed, not the surface), and it
-//!   can slip past isolated cells and wall corners. Tolerance in the tests, on maps of
-//!   continuous walls: p95 ≤ 1.5 cells, p99 ≤ 3 cells.
+//!   can slip past isolated cells and wall corners. Tolerance in the tests (0.1 m cells,
+//!   3 m range, continuous walls): p90 ≤ 1 cell, p95 ≤ 1.5 cells, p99 ≤ 3 cells.
 
 use super::exact::Blocking;
 use super::frame::{GridFrame, Kernel, Ray};

@@ -26,15 +26,21 @@
 //! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
 //! a batch the heading's sine and cosine are taken once per pose.
 
+pub mod bresenham;
+pub mod cddt;
 mod cells;
 pub mod cone_step;
 pub mod exact;
 pub mod frame;
+pub mod lut;
 pub mod march_exact;
 pub mod marching;
 
+pub use bresenham::Bresenham;
+pub use cddt::Cddt;
 pub use cone_step::ConeStep;
 pub use exact::ExactCaster;
+pub use lut::Lut;
 pub use march_exact::MarchExact;
 pub use marching::RayMarching;
 
@@ -119,10 +125,18 @@ impl Default for BuildOptions {
 pub enum Backend {
     /// [`ExactCaster`].
     Exact,
+    /// [`Bresenham`].
+    Bresenham,
     /// [`RayMarching`].
     RayMarching,
     /// [`MarchExact`].
     MarchExact,
+    /// [`Cddt`].
+    Cddt,
+    /// [`Cddt`], pruned.
+    PrunedCddt,
+    /// [`Lut`].
+    Lut,
     /// [`ConeStep`]. The default: exact and the fastest exact one.
     #[default]
     ConeStep,
@@ -130,10 +144,14 @@ pub enum Backend {
 
 impl Backend {
     /// Every backend, in a fixed order.
-    pub const ALL: [Backend; 4] = [
+    pub const ALL: [Backend; 8] = [
         Backend::Exact,
+        Backend::Bresenham,
         Backend::RayMarching,
         Backend::MarchExact,
+        Backend::Cddt,
+        Backend::PrunedCddt,
+        Backend::Lut,
         Backend::ConeStep,
     ];
 
@@ -141,8 +159,12 @@ impl Backend {
     pub fn name(self) -> &'static str {
         match self {
             Backend::Exact => "exact",
+            Backend::Bresenham => "bresenham",
             Backend::RayMarching => "ray_marching",
             Backend::MarchExact => "march_exact",
+            Backend::Cddt => "cddt",
+            Backend::PrunedCddt => "pcddt",
+            Backend::Lut => "lut",
             Backend::ConeStep => "cone_step",
         }
     }
@@ -178,8 +200,12 @@ impl Backend {
     ) -> Result<Box<dyn RayCast>, RayCastError> {
         Ok(match self {
             Backend::Exact => Box::new(ExactCaster::new(grid, config)?),
+            Backend::Bresenham => Box::new(Bresenham::new(grid, config)?),
             Backend::RayMarching => Box::new(RayMarching::new(grid, config)?),
             Backend::MarchExact => Box::new(MarchExact::new(grid, config)?),
+            Backend::Cddt => Box::new(Cddt::new(grid, config, options.theta_bins, false)?),
+            Backend::PrunedCddt => Box::new(Cddt::new(grid, config, options.theta_bins, true)?),
+            Backend::Lut => Box::new(Lut::new(grid, config, options.theta_bins)?),
             Backend::ConeStep => Box::new(ConeStep::with_bins(grid, config, options.theta_bins)?),
         })
     }

@@ -22,13 +22,18 @@ const ORIGINS: [Pose2; 3] = [
     },
 ];
 
-/// Documented tolerance of each approximate backend, in cells: (p95, p99), on maps of
-/// continuous walls (`specks` off) with a 3 m max range.
-fn tolerance(backend: Backend) -> Option<(f64, f64)> {
+/// Documented tolerance of each approximate backend (its module doc), in cells:
+/// (p90, p95, p99) of the absolute error on maps of continuous walls (`specks` off) with
+/// 0.1 m cells, a 3 m (30 cell) max range and 112 bins.
+fn tolerance(backend: Backend) -> Option<(f64, f64, f64)> {
     match backend {
         b if b.is_exact() => None,
-        Backend::RayMarching => Some((1.5, 3.0)),
-        _ => Some((0.0, 0.0)),
+        Backend::Bresenham => Some((1.0, 1.5, 4.0)),
+        Backend::RayMarching => Some((1.0, 1.5, 3.0)),
+        // Heavy tail: only the max range bounds p99.
+        Backend::Cddt | Backend::PrunedCddt => Some((1.5, 3.0, 30.0)),
+        Backend::Lut => Some((1.0, 1.5, 15.0)),
+        _ => Some((0.0, 0.0, 0.0)),
     }
 }
 
@@ -84,7 +89,7 @@ fn exact_backends_long_range() {
 #[test]
 fn approximate_backends_within_tolerance() {
     for backend in Backend::ALL {
-        let Some((p95, p99)) = tolerance(backend) else {
+        let Some((p90, p95, p99)) = tolerance(backend) else {
             continue;
         };
         for (k, origin) in ORIGINS.into_iter().enumerate() {
@@ -97,10 +102,10 @@ fn approximate_backends_within_tolerance() {
                 5000,
                 11 + k as u64,
             );
-            let (q95, q99) = (quantile(&errs, 0.95), quantile(&errs, 0.99));
+            let q = [0.9, 0.95, 0.99].map(|p| quantile(&errs, p));
             assert!(
-                q95 <= p95 && q99 <= p99,
-                "{}: p95 {q95} p99 {q99} cells (tolerance {p95} / {p99})",
+                q[0] <= p90 && q[1] <= p95 && q[2] <= p99,
+                "{}: p90 / p95 / p99 {q:?} cells (tolerance {p90} / {p95} / {p99})",
                 backend.name()
             );
         }
