@@ -49,6 +49,13 @@ pub(crate) trait Kernel: Sync {
     /// the grid or reaches max range first. Values above max range are clamped by the
     /// caller.
     fn cast_cells(&self, state: &Self::PoseState, ray: &Ray) -> f64;
+
+    /// A shortcut for all beams of one pose, in metres, when the backend has one for this
+    /// pose (grid-frame heading `th`); returns false to cast beam by beam instead.
+    #[inline]
+    fn cast_pose_m(&self, _state: &Self::PoseState, _th: f64, _beams: &[Beam], _out: &mut [f32]) -> bool {
+        false
+    }
 }
 
 /// One pose of a batch in the grid frame.
@@ -243,8 +250,11 @@ impl GridFrame {
             return;
         };
         let th = wrap_angle(pose.theta - self.grid_theta);
-        let (sp, cp) = th.sin_cos();
         let state = kernel.pose_state(ox, oy, col, r);
+        if kernel.cast_pose_m(&state, th, beams, row) {
+            return;
+        }
+        let (sp, cp) = th.sin_cos();
         let rays = PoseRays { ox, oy, th, sp, cp };
         for (b, out) in beams.iter().zip(row.iter_mut()) {
             *out = match rays.ray(b) {

@@ -7,17 +7,17 @@
 //! of its cell: one memory access. Rows are in cell order and a pose's beams all read one
 //! row, which is what makes the filter pattern fast.
 //!
-//! Compact storage: only the enclosed free space of ../CONTRACT.md is tabled (where
-//! particles live; all free cells if there is none), as u16, and a cell finds its row
-//! through a rank index (one bit per cell plus a count per 64 cells), not a pointer per
-//! cell. Origins in blocking cells give 0; origins in other untabled cells (unknown or
-//! outside the enclosed space) are cast exactly with conservative EDT marching (see
-//! [`super::MarchExact`]), so every query has a defined answer.
+//! Compact storage: only the cells where particles can be are tabled, as u16: the
+//! enclosed free space of ../CONTRACT.md (all free cells if there is none) and the
+//! non-blocking cells within [`MARGIN_M`] of it (a cloud of particles next to a wall
+//! spills into unknown space). A cell finds its row through a rank index (one bit per cell
+//! plus a count per 64 cells), not a pointer per cell. Origins in blocking cells give 0;
+//! other untabled origins are cast exactly with the [`super::ConeStep`] that filled the
+//! table, so every query has a defined answer.
 //!
-//! - Memory: 2·B bytes per tabled cell, plus 1 byte per cell (blocking flags and EDT
-//!   bounds) and 1/4 byte per cell of rank index. MIT basement (275 742 enclosed free
-//!   cells, B = 112): 61.8 MB + 1.7 MB + 0.4 MB; RangeLibc's table for the same map and
-//!   bins covers every cell: 379 MB.
+//! - Memory: 2·B bytes per tabled cell, plus the ConeStep (see there) and 1/4 byte per
+//!   cell of rank index. MIT basement (574 324 tabled cells, B = 112): 128.6 MB + 13.5 MB
+//!   + 0.4 MB; RangeLibc's table for the same map and bins covers every cell: 379 MB.
 //! - Build: a ConeStep build plus one exact cast per tabled cell and bin, in parallel.
 //! - Error model: approximate. The answer is the exact range from the cell centre at the
 //!   bin-centre heading, so the origin is off by up to half a cell diagonal and the heading
@@ -26,9 +26,8 @@
 //!   (3 m range, 0.1 m cells, 112 bins, continuous walls): p90 ≤ 1 cell, p95 ≤ 1.5 cells,
 //!   p99 ≤ 15 cells.
 
-use super::cells::{BLOCKED, Dda, PaddedCells, march};
 use super::exact::Blocking;
-use super::frame::{GridFrame, Kernel, Ray};
+use super::frame::{Beam, GridFrame, Kernel, Ray, wrap_positive};
 use super::{Backend, ConeStep, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::{CellState, OccupancyGrid};
@@ -70,22 +69,45 @@ impl RankBits {
     }
 }
 
+/// How far outside the enclosed free space the table reaches (Chebyshev distance), metres:
+/// four standard deviations of the peer's tight particle cloud (0.5 m).
+pub const MARGIN_M: f64 = 2.0;
+
+/// The cells within `d` cells (Chebyshev distance) of a set cell of a `w` × `h` mask.
+fn dilate(mask: &[bool], w: usize, h: usize, d: usize) -> Vec<bool> {
+    // Separable: along rows, then along columns, each with prefix counts.
+    let pass = |src: &[bool], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
+        let mut out = vec![false; src.len()];
+        let mut count = vec![0u32; len + 1];
+        for line in 0..lines {
+            for k in 0..len {
+                count[k + 1] = count[k] + u32::from(src[at(line, k)]);
+            }
+            for k in 0..len {
+                let (lo, hi) = (k.saturating_sub(d), (k + d + 1).min(len));
+                out[at(line, k)] = count[hi] > count[lo];
+            }
+        }
+        out
+    };
+    let rows = pass(mask, w, h, &|row, col| row * w + col);
+    pass(&rows, h, w, &|col, row| row * w + col)
+}
+
 /// Range per (tabled cell, heading bin), u16 (approximate).
 #[derive(Debug, Clone)]
 pub struct Lut {
     frame: GridFrame,
-    cells: PaddedCells,
+    exact: ConeStep,
+    blocks: Vec<bool>,
     rows: RankBits,
     /// `table[row * bins + bin]`, in units of `unit_cells`.
     table: Vec<u16>,
     bins: usize,
     bins_per_rad: f64,
     unit_cells: f64,
+    unit_m: f32,
 }
-
-/// Crossings of exact traversal in the fallback marching before the bound is looked up
-/// again.
-const STRETCH: u32 = 4;
 
 impl Lut {
     /// Builds the table with `theta_bins` headings over 2π.
@@ -98,16 +120,13 @@ impl Lut {
         let b = Blocking::new(grid, config)?;
         let g = b.geometry;
         let (w, h) = (g.width(), g.height());
-        let cells = PaddedCells::new(&b.blocks, w, h, true);
-        let enclosed = grid.enclosed_free_mask();
-        let mut tabled: Vec<usize> = (0..w * h)
-            .filter(|&i| enclosed[i] && !b.blocks[i])
-            .collect();
-        if tabled.is_empty() {
-            tabled = (0..w * h)
-                .filter(|&i| grid.cells()[i] == CellState::Free && !b.blocks[i])
-                .collect();
+        let mut free = grid.enclosed_free_mask();
+        if !free.iter().any(|&f| f) {
+            free = grid.cells().iter().map(|&c| c == CellState::Free).collect();
         }
+        let margin = (MARGIN_M / g.resolution_m()).round() as usize;
+        let near = dilate(&free, w, h, margin);
+        let tabled: Vec<usize> = (0..w * h).filter(|&i| near[i] && !b.blocks[i]).collect();
         let rows = RankBits::new(w * h, tabled.iter().copied());
 
         // Exact ranges from the cell centres at the bin headings: poses at the centres
@@ -130,7 +149,6 @@ impl Lut {
             .collect();
         let mut ranges = vec![0f32; centres.len() * theta_bins];
         exact.cast_batch(&centres, &beams, &mut ranges);
-        drop(exact);
         let max_cells = config.max_range_m / g.resolution_m();
         let unit_cells = max_cells / f64::from(u16::MAX);
         let inv_unit_m = f64::from(u16::MAX) / config.max_range_m;
@@ -144,12 +162,14 @@ impl Lut {
             .collect();
         Ok(Self {
             frame: GridFrame::new(&g, config.max_range_m),
-            cells,
+            exact,
+            blocks: b.blocks,
             rows,
             table,
             bins: theta_bins,
             bins_per_rad: theta_bins as f64 / TAU,
             unit_cells,
+            unit_m: (config.max_range_m / f64::from(u16::MAX)) as f32,
         })
     }
 }
@@ -159,20 +179,21 @@ impl Lut {
 pub(crate) enum Origin {
     Row(usize),
     Wall,
-    Untabled(usize, usize),
+    Untabled((usize, usize)),
 }
 
 impl Kernel for Lut {
     type PoseState = Origin;
 
     #[inline]
-    fn pose_state(&self, _ox: f64, _oy: f64, col: usize, row: usize) -> Origin {
-        if self.cells.bytes[(row + 1) * self.cells.stride + col + 1] == BLOCKED {
+    fn pose_state(&self, ox: f64, oy: f64, col: usize, row: usize) -> Origin {
+        let i = row * self.frame.width + col;
+        if self.blocks[i] {
             return Origin::Wall;
         }
-        match self.rows.rank(row * self.frame.width + col) {
+        match self.rows.rank(i) {
             Some(r) => Origin::Row(r * self.bins),
-            None => Origin::Untabled(col, row),
+            None => Origin::Untabled(self.exact.pose_state(ox, oy, col, row)),
         }
     }
 
@@ -189,19 +210,29 @@ impl Kernel for Lut {
                 }
             }
             Origin::Wall => 0.0,
-            Origin::Untabled(col, row) => {
-                let c = &self.cells;
-                let d: Dda = self.frame.dda(ray, c.stride);
-                march(
-                    &c.bytes,
-                    c.stride,
-                    &d,
-                    (col, row),
-                    STRETCH,
-                    |_, _, b, _, _| f64::from(b),
-                )
-            }
+            Origin::Untabled(state) => self.exact.cast_cells(&state, ray),
         }
+    }
+
+    /// A pose in a tabled cell: every beam is one read of the pose's row.
+    #[inline]
+    fn cast_pose_m(&self, origin: &Origin, th: f64, beams: &[Beam], out: &mut [f32]) -> bool {
+        let Origin::Row(start) = *origin else {
+            return false;
+        };
+        let Some(row) = self.table.get(start..start + self.bins) else {
+            return false;
+        };
+        let (unit_m, max_m) = (self.unit_m, self.frame.max_range_m as f32);
+        for (b, o) in beams.iter().zip(out.iter_mut()) {
+            let k = (wrap_positive(th + b.angle) * self.bins_per_rad + 0.5) as usize;
+            let k = if k >= self.bins { k - self.bins } else { k };
+            *o = match row.get(k) {
+                Some(&v) if v < u16::MAX && b.finite => f32::from(v) * unit_m,
+                _ => max_m,
+            };
+        }
+        true
     }
 }
 
@@ -213,7 +244,10 @@ impl RayCast for Lut {
         self.frame.max_range_m
     }
     fn heap_bytes(&self) -> usize {
-        self.cells.heap_bytes() + self.rows.heap_bytes() + self.table.capacity() * 2
+        self.exact.heap_bytes()
+            + self.blocks.capacity()
+            + self.rows.heap_bytes()
+            + self.table.capacity() * 2
     }
     fn cast(&self, origin: Point2, angle_rad: f64) -> f64 {
         self.frame.cast_one(self, origin, angle_rad)
@@ -227,6 +261,21 @@ impl RayCast for Lut {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dilation_is_chebyshev() {
+        let (w, h) = (7, 5);
+        let mut m = vec![false; w * h];
+        m[2 * w + 3] = true;
+        let d = dilate(&m, w, h, 1);
+        for row in 0..h {
+            for col in 0..w {
+                let near = col.abs_diff(3) <= 1 && row.abs_diff(2) <= 1;
+                assert_eq!(d[row * w + col], near, "({col}, {row})");
+            }
+        }
+        assert_eq!(dilate(&m, w, h, 0), m);
+    }
 
     #[test]
     fn rank_counts_set_bits_before() {
