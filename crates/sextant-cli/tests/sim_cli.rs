@@ -1,0 +1,338 @@
+//! `sextant map generate` and `sextant simulate` end to end: the files of the contract's
+//! simulated-sequence layout, their counts and their agreement with the library.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sextant(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sextant"))
+        .args(args)
+        .output()
+        .expect("the sextant binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = sextant(args);
+    assert!(
+        out.status.success(),
+        "sextant {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = sextant(args);
+    assert!(!out.status.success(), "sextant {args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&read(path)).unwrap()
+}
+
+fn data_lines(text: &str) -> Vec<&str> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.is_empty())
+        .collect()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Checks the layout of a simulated sequence of `scans` scans and `odom` messages.
+fn check_sequence(dir: &Path, scans: usize, odom: usize, beams: usize) -> serde_json::Value {
+    let truth = read(&dir.join("truth.tum"));
+    let truth_lines = data_lines(&truth);
+    assert_eq!(truth_lines.len(), scans);
+    let truth_stamps: Vec<f64> = truth_lines
+        .iter()
+        .map(|l| l.split(' ').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(truth_stamps[0], 0.0);
+    assert!((truth_stamps[1] - 0.025).abs() < 1e-12);
+
+    let init = json(&dir.join("initial_pose.json"));
+    for key in ["t", "x", "y", "yaw"] {
+        assert!(init[key].is_number(), "initial_pose.json lacks {key}");
+    }
+    let first: Vec<f64> = truth_lines[0]
+        .split(' ')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!((first[1] - init["x"].as_f64().unwrap()).abs() < 1e-9);
+    assert!((first[2] - init["y"].as_f64().unwrap()).abs() < 1e-9);
+
+    let scans_csv = read(&dir.join("bag/scans.csv"));
+    let scan_rows = data_lines(&scans_csv);
+    assert_eq!(scan_rows.len(), scans);
+    for (row, t) in scan_rows.iter().zip(&truth_stamps) {
+        let fields: Vec<&str> = row.split(',').collect();
+        assert_eq!(fields.len(), 5 + beams);
+        let stamp_ns: i64 = fields[0].parse().unwrap();
+        assert!((stamp_ns as f64 * 1e-9 - t).abs() < 1e-9);
+        for f in &fields[5..] {
+            let r: f32 = f.parse().unwrap();
+            assert!((0.0..=30.0).contains(&r));
+        }
+    }
+    let odom_csv = read(&dir.join("bag/odom.csv"));
+    let odom_rows = data_lines(&odom_csv);
+    assert_eq!(odom_rows.len(), odom);
+    assert!(odom_rows.iter().all(|r| r.split(',').count() == 6));
+    assert!(dir.join("bag/README.md").exists());
+    let bag_meta = json(&dir.join("bag/metadata.json"));
+    assert_eq!(bag_meta["topics"]["/scan"]["count"], scans);
+
+    let meta = json(&dir.join("meta.json"));
+    assert_eq!(meta["topics"]["/scan"]["count"], scans);
+    assert_eq!(meta["topics"]["/odom"]["count"], odom);
+    assert_eq!(meta["lidar"]["num_beams"], beams);
+    assert_eq!(meta["truth"], "truth.tum");
+    // The map path is relative to the sequence folder, as in ../shared/data/sim.
+    let map_yaml = dir.join(meta["map_yaml"].as_str().unwrap());
+    assert!(map_yaml.exists(), "{}", map_yaml.display());
+    meta
+}
+
+#[test]
+fn generated_track_map_and_simulation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let maps = tmp.path().join("maps");
+    let stdout = ok(&[
+        "map",
+        "generate",
+        "--kind",
+        "track",
+        "--seed",
+        "3",
+        "--out",
+        s(&maps),
+    ]);
+    assert!(stdout.contains("track.yaml"), "{stdout}");
+    let yaml = maps.join("track.yaml");
+    let csv = maps.join("track_centerline.csv");
+    assert!(maps.join("track.png").exists());
+    // The files hold what the library generates.
+    let generated = sextant_sim::generate_track(&sextant_sim::TrackConfig::default(), 3).unwrap();
+    let loaded = sextant_io::load_map(&yaml).unwrap();
+    assert_eq!(loaded.grid.cells(), generated.grid.cells());
+    let centerline = sextant_sim::read_centerline_csv(&csv).unwrap();
+    assert_eq!(centerline, generated.centerline);
+
+    let sim = tmp.path().join("sim");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--path",
+        s(&csv),
+        "--duration",
+        "3",
+        "--seed",
+        "1",
+        "--out",
+        s(&sim),
+    ]);
+    let meta = check_sequence(&sim, 120, 150, 1080);
+    assert_eq!(meta["seed"], 1);
+    assert_eq!(meta["scenario"], "nominal");
+    assert_eq!(meta["preset"], "racing");
+    assert_eq!(meta["path"]["kind"], "centerline");
+    assert!(meta["world_yaml"].is_null());
+    assert!(sim.join("path_centerline.csv").exists());
+
+    // Same seed, same bytes.
+    let again = tmp.path().join("again");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--path",
+        s(&csv),
+        "--duration",
+        "3",
+        "--seed",
+        "1",
+        "--out",
+        s(&again),
+    ]);
+    for f in [
+        "truth.tum",
+        "bag/scans.csv",
+        "bag/odom.csv",
+        "initial_pose.json",
+    ] {
+        assert_eq!(read(&sim.join(f)), read(&again.join(f)), "{f}");
+    }
+}
+
+#[test]
+fn floorplan_without_path_and_with_obstacles() {
+    let tmp = tempfile::tempdir().unwrap();
+    let maps = tmp.path().join("maps");
+    ok(&[
+        "map",
+        "generate",
+        "--kind",
+        "floorplan",
+        "--seed",
+        "5",
+        "--out",
+        s(&maps),
+        "--name",
+        "office",
+    ]);
+    let yaml = maps.join("office.yaml");
+    assert!(maps.join("office_centerline.csv").exists());
+    let sim = tmp.path().join("sim");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--duration",
+        "2",
+        "--scenario",
+        "obstacles",
+        "--out",
+        s(&sim),
+    ]);
+    let meta = check_sequence(&sim, 80, 100, 1080);
+    assert_eq!(meta["path"]["kind"], "generated");
+    assert_eq!(meta["preset"], "indoor");
+    assert_eq!(meta["world_yaml"], "world.yaml");
+    assert!(!meta["obstacles"].as_array().unwrap().is_empty());
+    let world = sextant_io::load_map(&sim.join("world.yaml")).unwrap();
+    let map = sextant_io::load_map(&yaml).unwrap();
+    assert!(world.grid.counts().occupied > map.grid.counts().occupied);
+}
+
+#[test]
+fn laser_offset_is_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let maps = tmp.path().join("maps");
+    ok(&["map", "generate", "--seed", "1", "--out", s(&maps)]);
+    let sim = tmp.path().join("sim");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&maps.join("track.yaml")),
+        "--path",
+        s(&maps.join("track_centerline.csv")),
+        "--duration",
+        "1",
+        "--scenario",
+        "laser-offset",
+        "--speed",
+        "4",
+        "--out",
+        s(&sim),
+    ]);
+    let meta = check_sequence(&sim, 40, 50, 1080);
+    assert_eq!(meta["base_to_laser"]["x"], 0.27);
+    assert_eq!(meta["speed_profile"]["v_max"], 4.0);
+    assert_eq!(json(&sim.join("bag/metadata.json"))["tf_static"]["x"], 0.27);
+}
+
+fn shared_maps() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/maps")
+}
+
+#[test]
+fn spielberg_with_its_centerline_and_raceline() {
+    let dir = shared_maps().join("racetrack_Spielberg");
+    if !dir.exists() {
+        eprintln!("skipped: {} is not on this machine", dir.display());
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = dir.join("Spielberg_map.yaml");
+    for (name, file) in [
+        ("centerline", "Spielberg_centerline.csv"),
+        ("raceline", "Spielberg_raceline.csv"),
+    ] {
+        let sim = tmp.path().join(name);
+        ok(&[
+            "simulate",
+            "--map",
+            s(&yaml),
+            "--path",
+            s(&dir.join(file)),
+            "--duration",
+            "3",
+            "--out",
+            s(&sim),
+        ]);
+        let meta = check_sequence(&sim, 120, 150, 1080);
+        assert_eq!(meta["path"]["kind"], name);
+        assert!(meta["stats"]["max_cross_track_m"].as_f64().unwrap() < 0.3);
+        assert_eq!(meta["stats"]["collision_ticks"], 0);
+    }
+}
+
+#[test]
+fn bad_arguments_are_errors_that_say_why() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let err = fails(&[
+        "simulate",
+        "--map",
+        "/nonexistent/map.yaml",
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("/nonexistent/map.yaml"), "{err}");
+    let maps = tmp.path().join("maps");
+    ok(&["map", "generate", "--seed", "2", "--out", s(&maps)]);
+    let yaml = maps.join("track.yaml");
+    let err = fails(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--scenario",
+        "bogus",
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("unknown scenario `bogus`"), "{err}");
+    let bad_csv = tmp.path().join("bad.csv");
+    std::fs::write(&bad_csv, "# x_m, y_m, w_tr_right_m, w_tr_left_m\n1, 2, 3\n").unwrap();
+    let err = fails(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--path",
+        s(&bad_csv),
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("bad.csv:2:"), "{err}");
+    let err = fails(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--speed",
+        "0",
+        "--path",
+        s(&maps.join("track_centerline.csv")),
+        "--out",
+        s(&out),
+    ]);
+    assert!(err.contains("speed.max_speed_mps"), "{err}");
+    let err = fails(&[
+        "map",
+        "generate",
+        "--kind",
+        "floorplan",
+        "--length-m",
+        "50",
+        "--out",
+        s(&maps),
+    ]);
+    assert!(err.contains("--length-m"), "{err}");
+}
