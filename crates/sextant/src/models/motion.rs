@@ -63,6 +63,12 @@ pub struct VelocityParams {
     pub sigma_theta_frac: f64,
     /// How the σ's scale with the step. By default [`NoiseScaling::PerSecond`].
     pub scaling: NoiseScaling,
+    /// Move along the step's mid heading θ + (θ̇Δt + z₂)/2 instead of the old heading θ.
+    /// By default true. **Deviation:** eq. 2a–2b move along θ_old (forward Euler), which
+    /// in a turn puts every particle to the outside of the arc by ≈ v Δt · θ̇ Δt / 2 per
+    /// step — a systematic cross-track bias at racing speed. The mid heading is exact for
+    /// constant-curvature arcs to second order; `false` gives eq. 2 literally.
+    pub mid_heading: bool,
 }
 
 impl Default for VelocityParams {
@@ -73,6 +79,7 @@ impl Default for VelocityParams {
             sigma_theta_rad: 0.02,
             sigma_theta_frac: 0.05,
             scaling: NoiseScaling::PerSecond,
+            mid_heading: true,
         }
     }
 }
@@ -86,10 +93,11 @@ impl VelocityParams {
             sigma_theta_rad: 0.3_f64.sqrt(),
             sigma_theta_frac: 0.0,
             scaling: NoiseScaling::PerMessage,
+            mid_heading: false,
         }
     }
 
-    /// No noise: the deterministic kinematics of eq. 2a–2c.
+    /// No noise: the deterministic kinematics of eq. 2a–2c (old heading, as eq. 2).
     pub fn noiseless() -> Self {
         Self {
             sigma_v_mps: 0.0,
@@ -97,6 +105,7 @@ impl VelocityParams {
             sigma_theta_rad: 0.0,
             sigma_theta_frac: 0.0,
             scaling: NoiseScaling::PerSecond,
+            mid_heading: false,
         }
     }
 
@@ -185,7 +194,12 @@ impl MotionModel {
                 let (sv, st) = p.step_sigmas(step);
                 let v = step.speed_mps + normal(rng, sv);
                 let dtheta = step.yaw_rate_rps * step.dt_s + normal(rng, st);
-                let (s, c) = pose.theta.sin_cos();
+                let heading = if p.mid_heading {
+                    pose.theta + 0.5 * dtheta
+                } else {
+                    pose.theta
+                };
+                let (s, c) = heading.sin_cos();
                 Pose2::new(
                     pose.x + v * c * step.dt_s,
                     pose.y + v * s * step.dt_s,
@@ -241,6 +255,28 @@ mod tests {
     }
 
     #[test]
+    fn mid_heading_follows_the_arc() {
+        // Constant v = 1, θ̇ = 1 for 0.1 s from the origin: the exact arc ends at
+        // (sin 0.1, 1 − cos 0.1); the mid heading matches to O(Δt³), eq. 2 to O(Δt²).
+        let s = step(0.1, 1.0, 1.0, Pose2::IDENTITY);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
+        let mid = MotionModel::Velocity(VelocityParams {
+            mid_heading: true,
+            ..VelocityParams::noiseless()
+        })
+        .sample(Pose2::IDENTITY, &s, &mut rng);
+        let euler = MotionModel::Velocity(VelocityParams::noiseless()).sample(
+            Pose2::IDENTITY,
+            &s,
+            &mut rng,
+        );
+        let (ex, ey) = (0.1f64.sin(), 1.0 - 0.1f64.cos());
+        assert!((mid.x - ex).hypot(mid.y - ey) < 1e-4);
+        assert_abs_diff_eq!(euler.y, 0.0, epsilon = 1e-15);
+        assert_abs_diff_eq!(mid.theta, 0.1, epsilon = 1e-15);
+    }
+
+    #[test]
     fn odom_delta_noiseless_is_composition() {
         let m = MotionModel::OdomDelta(OdomDeltaParams::noiseless());
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
@@ -286,6 +322,7 @@ mod tests {
             sigma_theta_rad: 0.1,
             sigma_theta_frac: 0.0,
             scaling: NoiseScaling::PerSecond,
+            mid_heading: false,
         };
         // With 4000 samples the relative std error of a std estimate is 1/√(2n) ≈ 1.1 %;
         // allow 5 %.
