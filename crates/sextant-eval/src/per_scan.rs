@@ -19,7 +19,7 @@ use crate::EvalError;
 use crate::input::ScanError;
 
 /// The header line of `per_scan.csv` (without the line end).
-pub const PER_SCAN_HEADER: &str = "stamp,x,y,yaw,cov_xx,cov_yy,cov_yawyaw,beams_used,beams_rejected,skipped,resampled,ess,particles,update_ms,health,err_x_m,err_y_m,err_yaw_rad,err_pos_m,err_along_m,err_cross_m";
+pub const PER_SCAN_HEADER: &str = "stamp,x,y,yaw,cov_xx,cov_yy,cov_yawyaw,beams_used,beams_rejected,skipped,resampled,ess,particles,update_ms,health,health_score,err_x_m,err_y_m,err_yaw_rad,err_pos_m,err_along_m,err_cross_m";
 
 /// One line of `per_scan.csv`. Pose and covariance are `base_link` in the map frame.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -54,6 +54,8 @@ pub struct PerScanRow {
     pub update_ms: f64,
     /// Filter health label, when the filter reports one.
     pub health: Option<String>,
+    /// Health score in [0, 1], when the filter reports one (NaN = none: empty field).
+    pub health_score: Option<f64>,
     /// The error against the truth, when the truth is known.
     pub error: Option<ScanError>,
 }
@@ -92,7 +94,7 @@ impl PerScanRow {
         // Writing to a String cannot fail.
         let _ = write!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
             format_stamp(self.stamp),
             self.x,
             self.y,
@@ -108,6 +110,7 @@ impl PerScanRow {
             self.particles,
             self.update_ms,
             csv_field(self.health.as_deref().unwrap_or("")),
+            self.health_score.map(|v| v.to_string()).unwrap_or_default(),
         );
         match &self.error {
             Some(e) => {
@@ -174,13 +177,15 @@ mod tests {
             particles: 1000,
             update_ms: 3.25,
             health: None,
+            health_score: None,
             error: None,
         };
         assert_eq!(
             row.to_csv_line(),
-            "2.050000000,1,-2.5,0.1,0.01,0.02,0.003,58,2,0,1,412.5,1000,3.25,,,,,,,"
+            "2.050000000,1,-2.5,0.1,0.01,0.02,0.003,58,2,0,1,412.5,1000,3.25,,,,,,,,"
         );
         row.health = Some("ok, \"lost\"".into());
+        row.health_score = Some(0.25);
         row.yaw = 0.0;
         assert!(row.clone().with_truth(None).error.is_none());
         assert!(
@@ -193,7 +198,7 @@ mod tests {
         row.x = f64::NAN;
         assert_eq!(
             row.to_csv_line(),
-            "2.050000000,NaN,-2.5,0,0.01,0.02,0.003,58,2,0,1,412.5,1000,3.25,\"ok, \"\"lost\"\"\",0,-0.5,0,0.5,0,-0.5"
+            "2.050000000,NaN,-2.5,0,0.01,0.02,0.003,58,2,0,1,412.5,1000,3.25,\"ok, \"\"lost\"\"\",0.25,0,-0.5,0,0.5,0,-0.5"
         );
         // Full precision: the shortest form that reads back to the same f64.
         row.y = 0.1 + 0.2;
@@ -217,7 +222,7 @@ mod tests {
         assert_eq!(lines.len(), 3);
         assert_eq!(lines[0], PER_SCAN_HEADER);
         let columns = PER_SCAN_HEADER.split(',').count();
-        assert_eq!(columns, 21);
+        assert_eq!(columns, 22);
         for line in &lines[1..] {
             assert_eq!(line.split(',').count(), columns, "{line}");
         }

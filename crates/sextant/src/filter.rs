@@ -14,13 +14,16 @@
 //! with its own generator seeded from the filter's master generator in chunk order, so
 //! the result does not depend on how rayon schedules the chunks or on the thread count.
 
+use crate::cluster::{BinSize, Cluster, clusters, kld_sample_count, normal_quantile};
 use crate::geom::{Pose2, angle_diff, circular_mean, wrap_angle};
+use crate::map::FreeSpace;
 use crate::models::{BeamTable, MotionModel, OdomStep};
 use crate::raycast::RayCast;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
+use std::collections::BTreeSet;
 
 /// Particles per RNG stream in prediction.
 pub const RNG_CHUNK: usize = 1024;
@@ -47,6 +50,62 @@ impl Default for FilterConfig {
             squash: 0.25,
         }
     }
+}
+
+/// How many particles a resampling step draws.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ResampleCount {
+    /// Exactly this many.
+    Fixed(usize),
+    /// Adaptive, by KLD-sampling.
+    Kld(KldConfig),
+}
+
+/// KLD-sampling settings (see [`crate::cluster`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KldConfig {
+    /// Fewest particles. By default 500.
+    pub min_particles: usize,
+    /// Most particles. By default 5000.
+    pub max_particles: usize,
+    /// ε, the K-L divergence bound. By default 0.05 (nav2's kld_err).
+    pub epsilon: f64,
+    /// 1 − δ, the probability the bound holds; converted to the normal quantile.
+    /// By default 0.99 (z ≈ 2.326).
+    pub quantile_p: f64,
+    /// Histogram bins. By default 0.5 m × 0.5 m × 10°.
+    pub bins: BinSize,
+}
+
+impl Default for KldConfig {
+    fn default() -> Self {
+        Self {
+            min_particles: 500,
+            max_particles: 5000,
+            epsilon: 0.05,
+            quantile_p: 0.99,
+            bins: BinSize::default(),
+        }
+    }
+}
+
+/// One resampling step's plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResamplePlan {
+    /// How many particles to draw.
+    pub count: ResampleCount,
+    /// Fraction of new particles drawn from the free space instead (augmented MCL).
+    pub inject_fraction: f64,
+}
+
+/// Fit of one scan under the prior weights, independent of the beam count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeighStats {
+    /// Σᵢ wᵢ · (1/K) ln p(z | xᵢ): the prior-weighted mean per-beam log-likelihood.
+    pub mean_beam_log_likelihood: f64,
+    /// Σᵢ wᵢ · p(z | xᵢ)^(1/K): the prior-weighted per-beam (geometric-mean) likelihood,
+    /// the normalised w_avg of augmented MCL (Probabilistic Robotics Table 8.3).
+    pub avg_beam_likelihood: f64,
 }
 
 /// The particle set: parallel arrays, private so that they stay the same length.
@@ -198,8 +257,7 @@ impl ParticleFilter {
     /// particle's laser pose (`particle ⊕ base_from_laser`) and adds
     /// `squash · Σ ln T[zⱼ][dⱼ]` to its log weight, then normalises.
     /// `measured_cells[j]` is beam j's measured range as a table cell.
-    /// Returns the mean (over particles, weighted by the prior) of the per-beam
-    /// log-likelihood, a normalised fit measure.
+    /// Returns normalised fit measures of the scan under the prior (see [`WeighStats`]).
     pub fn weigh(
         &mut self,
         caster: &dyn RayCast,
@@ -207,11 +265,14 @@ impl ParticleFilter {
         base_from_laser: Pose2,
         beam_angles_rad: &[f64],
         measured_cells: &[usize],
-    ) -> f64 {
+    ) -> WeighStats {
         let n = self.set.len();
         let k = beam_angles_rad.len();
         if n == 0 || k == 0 {
-            return 0.0;
+            return WeighStats {
+                mean_beam_log_likelihood: f64::NAN,
+                avg_beam_likelihood: f64::NAN,
+            };
         }
         self.laser_poses.clear();
         self.laser_poses
@@ -224,13 +285,18 @@ impl ParticleFilter {
             .zip(self.ranges.par_chunks(k))
             .for_each(|(ll, ranges)| *ll = table.scan_log_likelihood(measured_cells, ranges));
         let squash = self.config.squash;
-        let mut prior_mean = 0.0;
+        let (mut prior_mean, mut avg) = (0.0, 0.0);
         for (lw, ll) in self.set.log_weight.iter_mut().zip(&self.scratch) {
-            prior_mean += lw.exp() * ll;
+            let prior = lw.exp();
+            prior_mean += prior * ll;
+            avg += prior * (ll / k as f64).exp();
             *lw += squash * ll;
         }
         normalise_log(&mut self.set.log_weight);
-        prior_mean / k as f64
+        WeighStats {
+            mean_beam_log_likelihood: prior_mean / k as f64,
+            avg_beam_likelihood: avg,
+        }
     }
 
     /// Effective sample size 1 / Σ wᵢ².
@@ -249,18 +315,27 @@ impl ParticleFilter {
         true
     }
 
-    /// Systematic resampling: one uniform u₀ ∈ [0, 1/N), pointers u₀ + j/N.
+    /// Systematic resampling to the same count, no injection.
     pub fn resample(&mut self) {
         let n = self.set.len();
-        if n == 0 {
-            return;
-        }
-        let step = 1.0 / n as f64;
+        self.resample_with(
+            &ResamplePlan {
+                count: ResampleCount::Fixed(n),
+                inject_fraction: 0.0,
+            },
+            None,
+        );
+    }
+
+    /// Systematic (low-variance) indices: one uniform u₀ ∈ [0, 1/M), pointers u₀ + j/M.
+    fn systematic_indices(&mut self, m: usize) -> Vec<usize> {
+        let n = self.set.len();
+        let step = 1.0 / m as f64;
         let mut u = self.rng.random::<f64>() * step;
-        let mut indices = Vec::with_capacity(n);
+        let mut indices = Vec::with_capacity(m);
         let mut cumulative = self.set.log_weight[0].exp();
         let mut i = 0;
-        for _ in 0..n {
+        for _ in 0..m {
             while u > cumulative && i + 1 < n {
                 i += 1;
                 cumulative += self.set.log_weight[i].exp();
@@ -268,14 +343,85 @@ impl ParticleFilter {
             indices.push(i);
             u += step;
         }
-        let gather = |v: &Vec<f64>| indices.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-        self.set.x = gather(&self.set.x);
-        self.set.y = gather(&self.set.y);
-        self.set.theta = gather(&self.set.theta);
-        self.set
-            .log_weight
-            .iter_mut()
-            .for_each(|l| *l = -(n as f64).ln());
+        indices
+    }
+
+    /// Resamples by `plan`: systematic selection, then (KLD) a random order in which
+    /// samples are taken until the KLD bound for the bins they occupy is met, and with
+    /// probability `inject_fraction` each new particle is drawn from `free` instead
+    /// (augmented MCL). Weights become uniform. Returns the new count.
+    pub fn resample_with(&mut self, plan: &ResamplePlan, free: Option<&FreeSpace>) -> usize {
+        let n = self.set.len();
+        if n == 0 {
+            return 0;
+        }
+        let inject = if free.is_some_and(|f| !f.is_empty()) {
+            plan.inject_fraction.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let mut poses: Vec<Pose2> = Vec::new();
+        match plan.count {
+            ResampleCount::Fixed(m) => {
+                let m = m.max(1);
+                for i in self.systematic_indices(m) {
+                    poses.push(self.draw_or_inject(i, inject, free));
+                }
+            }
+            ResampleCount::Kld(k) => {
+                let (lo, hi) = (
+                    k.min_particles.max(1),
+                    k.max_particles.max(k.min_particles.max(1)),
+                );
+                let mut candidates = self.systematic_indices(hi);
+                // Fisher–Yates with the filter's generator: a random order of the systematic draws.
+                for j in (1..candidates.len()).rev() {
+                    let r = self.rng.random_range(0..=j);
+                    candidates.swap(j, r);
+                }
+                let z = normal_quantile(k.quantile_p);
+                let mut bins = BTreeSet::new();
+                let mut needed = lo;
+                for &i in &candidates {
+                    if poses.len() >= needed.max(lo) {
+                        break;
+                    }
+                    let p = self.draw_or_inject(i, inject, free);
+                    if bins.insert(k.bins.key(p)) {
+                        needed = kld_sample_count(bins.len(), k.epsilon, z).clamp(lo, hi);
+                    }
+                    poses.push(p);
+                }
+            }
+        }
+        self.set_poses(&poses);
+        poses.len()
+    }
+
+    fn draw_or_inject(&mut self, i: usize, inject: f64, free: Option<&FreeSpace>) -> Pose2 {
+        if inject > 0.0
+            && self.rng.random::<f64>() < inject
+            && let Some(p) = free.and_then(|f| f.sample(&mut self.rng))
+        {
+            return p;
+        }
+        self.set.pose(i)
+    }
+
+    /// Spreads `n` particles uniformly over `free` (position and heading), weights uniform.
+    /// Does nothing when `free` is empty.
+    pub fn init_uniform(&mut self, free: &FreeSpace, n: usize) {
+        let poses: Vec<Pose2> = (0..n.max(1))
+            .filter_map(|_| free.sample(&mut self.rng))
+            .collect();
+        if !poses.is_empty() {
+            self.set_poses(&poses);
+        }
+    }
+
+    /// Clusters of the current weighted set, heaviest first.
+    pub fn clusters(&self, bins: BinSize) -> Vec<Cluster> {
+        clusters(&self.set.poses(), &self.set.weights(), bins)
     }
 
     /// The weighted mean and covariance of the whole set (`None` when empty).

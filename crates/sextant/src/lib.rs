@@ -16,3 +16,5 @@ pub mod models;
 pub use filter::{Estimate, FilterConfig, ParticleFilter, ParticleSet};
 pub mod localizer;
 pub use localizer::{Localizer, LocalizerConfig, ScanResult, SharedLocalizer, UpdateReport};
+pub mod cluster;
+pub mod health;

@@ -35,11 +35,16 @@
 //! `Localizer` is `Send`; share it as [`SharedLocalizer`] (`Arc<Mutex<_>>`): every call
 //! takes `&mut self`, so the lock makes concurrent feeding safe by construction.
 
-use crate::filter::{Estimate, FilterConfig, ParticleFilter};
+use crate::cluster::BinSize;
+use crate::filter::{
+    Estimate, FilterConfig, KldConfig, ParticleFilter, ResampleCount, ResamplePlan, WeighStats,
+};
 use crate::geom::Pose2;
+use crate::health::{Health, HealthConfig, HealthInputs, HealthMonitor, HealthState};
+use crate::map::FreeSpace;
 use crate::map::OccupancyGrid;
 use crate::models::{BeamModelError, BeamModelParams, BeamTable, MotionModel, OdomStep};
-use crate::msg::{LaserScan, Odometry, Stamp};
+use crate::msg::{Event, LaserScan, Odometry, Stamp};
 use crate::raycast::{Backend, RayCast, RayCastConfig, RayCastError};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -74,8 +79,15 @@ pub struct LocalizerConfig {
     pub filter: FilterConfig,
     /// Motion model. By default the seed's velocity model with per-second noise.
     pub motion: MotionModel,
-    /// Beam model. By default the report's values.
+    /// Beam model. By default the report's mixture weights (σ_hit: see `sigma_hit_m`).
     pub beam: BeamModelParams,
+    /// σ_hit in metres, converted to table cells (overrides `beam.sigma_hit_cells`).
+    /// By default 0.2 m (nav2_amcl's sigma_hit). **Deviation:** the report's 8 cells
+    /// (0.4 m on its 0.05 m map) is kept by `BeamModelParams::seed_report()` and
+    /// `sextant model table`; in the demo 0.2 m roughly halved the ATE and the along-track
+    /// bias, and metres keep the meaning across map resolutions. `None` uses
+    /// `beam.sigma_hit_cells` as given.
+    pub sigma_hit_m: Option<f64>,
     /// Ray-casting backend. By default [`Backend::MarchExact`] (exact).
     pub backend: Backend,
     /// Model max range, metres. By default 10 m.
@@ -91,6 +103,67 @@ pub struct LocalizerConfig {
     /// Most scans that may wait for odometry; beyond it the oldest is processed with
     /// extrapolated odometry. By default 400 (10 s at 40 Hz).
     pub max_pending_scans: usize,
+    /// Adaptive particle count in tracking. By default `None`: a fixed count.
+    pub kld: Option<KldConfig>,
+    /// Augmented-MCL random injection. By default on.
+    pub recovery: Option<RecoveryConfig>,
+    /// Report the heaviest cluster's mean and covariance. By default on (0.5 m, 10° bins).
+    pub clustering: Option<BinSize>,
+    /// Global localization and re-initialisation.
+    pub global: GlobalConfig,
+    /// Health thresholds.
+    pub health: HealthConfig,
+}
+
+/// Augmented MCL (Probabilistic Robotics Table 8.3) on the normalised per-beam
+/// likelihood w_avg (see [`crate::filter::WeighStats::avg_beam_likelihood`]):
+/// w_slow += α_slow (w_avg − w_slow), w_fast += α_fast (w_avg − w_fast); on resampling,
+/// each new particle is drawn from the free space with probability
+/// min(max_inject_fraction, max(0, 1 − w_fast / w_slow)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecoveryConfig {
+    /// α_slow. By default 0.001 (nav2's recovery_alpha_slow).
+    pub alpha_slow: f64,
+    /// α_fast. By default 0.1 (nav2's recovery_alpha_fast).
+    pub alpha_fast: f64,
+    /// Cap on the injected fraction per resampling. By default 0.25.
+    pub max_inject_fraction: f64,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        Self {
+            alpha_slow: 0.001,
+            alpha_fast: 0.1,
+            max_inject_fraction: 0.25,
+        }
+    }
+}
+
+/// Global localization: a uniform start over the free space with a larger particle
+/// budget, shrinking by KLD-sampling until the health says converged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalConfig {
+    /// Particles spread at a global (re-)initialisation. By default 20 000.
+    pub particles: usize,
+    /// KLD settings while global; `min_particles` is raised to the tracking count.
+    pub kld: KldConfig,
+    /// Re-initialise globally after the health has been `lost` this long, seconds.
+    /// By default 0.5; `None` never.
+    pub reinit_after_lost_s: Option<f64>,
+}
+
+impl Default for GlobalConfig {
+    fn default() -> Self {
+        Self {
+            particles: 20_000,
+            kld: KldConfig {
+                max_particles: 20_000,
+                ..KldConfig::default()
+            },
+            reinit_after_lost_s: Some(0.5),
+        }
+    }
 }
 
 impl Default for LocalizerConfig {
@@ -99,6 +172,7 @@ impl Default for LocalizerConfig {
             filter: FilterConfig::default(),
             motion: MotionModel::default(),
             beam: BeamModelParams::seed_report(),
+            sigma_hit_m: Some(0.2),
             backend: Backend::default(),
             max_range_m: 10.0,
             unknown_blocks: false,
@@ -106,6 +180,11 @@ impl Default for LocalizerConfig {
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
+            kld: None,
+            recovery: Some(RecoveryConfig::default()),
+            clustering: Some(BinSize::default()),
+            global: GlobalConfig::default(),
+            health: HealthConfig::default(),
         }
     }
 }
@@ -168,8 +247,14 @@ pub struct UpdateReport {
     pub particles: usize,
     /// Odometry at the scan stamp was extrapolated.
     pub extrapolated: bool,
-    /// Mean per-beam log-likelihood under the prior weights (a fit measure).
-    pub mean_beam_log_likelihood: f64,
+    /// Fit of the scan under the prior weights.
+    pub fit: Option<WeighStats>,
+    /// Fraction of resampled particles drawn from the free space (augmented MCL).
+    pub injected_fraction: f64,
+    /// The filter re-initialised globally after this scan (sustained `lost`).
+    pub reinitialized: bool,
+    /// Global localization was in progress at this scan.
+    pub global: bool,
     /// Wall time of the update, nanoseconds, when a clock was given.
     pub update_ns: Option<u64>,
 }
@@ -179,8 +264,15 @@ pub struct UpdateReport {
 pub struct ScanResult {
     /// The scan's header stamp.
     pub stamp: Stamp,
-    /// `map_from_base` and its covariance.
+    /// `map_from_base` and its covariance: the heaviest cluster's when clustering is on,
+    /// else the whole set's.
     pub estimate: Estimate,
+    /// The whole set's weighted mean and covariance.
+    pub whole_set: Estimate,
+    /// Number of clusters (1 without clustering).
+    pub clusters: usize,
+    /// Health of the estimate.
+    pub health: Health,
     /// What the update did.
     pub report: UpdateReport,
 }
@@ -204,7 +296,15 @@ pub struct Localizer {
     counters: EventCounters,
     clock: Option<Clock>,
     measured: Vec<usize>,
+    measured_m: Vec<f64>,
     angles: Vec<f64>,
+    free: FreeSpace,
+    w_slow: Option<f64>,
+    w_fast: Option<f64>,
+    monitor: HealthMonitor,
+    last_health: Option<Health>,
+    global_phase: bool,
+    lost_since: Option<Stamp>,
 }
 
 impl std::fmt::Debug for Localizer {
@@ -257,8 +357,12 @@ impl Localizer {
         let cell_m = config
             .table_cell_m
             .unwrap_or(grid.geometry().resolution_m());
+        let mut beam = config.beam;
+        if let Some(sigma_m) = config.sigma_hit_m {
+            beam.sigma_hit_cells = sigma_m / cell_m;
+        }
         let table = BeamTable::new(
-            &config.beam,
+            &beam,
             BeamTable::default_width(config.max_range_m, cell_m),
             cell_m,
         )?;
@@ -275,7 +379,15 @@ impl Localizer {
             counters: EventCounters::default(),
             clock: None,
             measured: Vec::new(),
+            measured_m: Vec::new(),
             angles: Vec::new(),
+            free: FreeSpace::enclosed(grid),
+            w_slow: None,
+            w_fast: None,
+            monitor: HealthMonitor::new(config.health),
+            last_health: None,
+            global_phase: false,
+            lost_since: None,
         })
     }
 
@@ -314,7 +426,40 @@ impl Localizer {
     pub fn initialize(&mut self, map_from_base: Pose2, sigma: [f64; 3], stamp: Stamp) {
         self.filter.init_gaussian(map_from_base, sigma);
         self.initialized = true;
+        self.global_phase = false;
+        self.reset_belief_state();
         self.reference = Some((stamp, None));
+    }
+
+    /// Global localization: spreads `global.particles` particles uniformly over the free
+    /// space (uniform heading). Prediction starts from `stamp` unless a run is under way.
+    pub fn initialize_global(&mut self, stamp: Stamp) {
+        self.filter
+            .init_uniform(&self.free, self.config.global.particles);
+        self.initialized = true;
+        self.global_phase = true;
+        self.reset_belief_state();
+        if self.reference.is_none() {
+            self.reference = Some((stamp, None));
+        }
+    }
+
+    /// The free space used for global initialisation and injection.
+    pub fn free_space(&self) -> &FreeSpace {
+        &self.free
+    }
+
+    /// True while global localization is in progress.
+    pub fn is_global(&self) -> bool {
+        self.global_phase
+    }
+
+    fn reset_belief_state(&mut self) {
+        self.w_slow = None;
+        self.w_fast = None;
+        self.monitor.reset();
+        self.last_health = None;
+        self.lost_since = None;
     }
 
     /// Takes one odometry message; returns the scans it lets through.
@@ -346,6 +491,28 @@ impl Localizer {
         self.last_scan_stamp = Some(scan.stamp);
         self.pending.push_back(scan);
         self.drain(None)
+    }
+
+    /// Feeds a time-ordered stream of events, then flushes; calls `on_result` for every
+    /// scan result as it is produced, with the localizer in its state right after that
+    /// scan (particles resampled or not).
+    pub fn replay<'a>(
+        &mut self,
+        events: impl IntoIterator<Item = &'a Event>,
+        mut on_result: impl FnMut(&Localizer, &ScanResult),
+    ) {
+        for event in events {
+            let results = match event {
+                Event::Odometry(o) => self.push_odometry(*o),
+                Event::Scan(s) => self.push_scan(s.clone()),
+            };
+            for r in &results {
+                on_result(self, r);
+            }
+        }
+        for r in &self.flush() {
+            on_result(self, r);
+        }
     }
 
     /// Processes every pending scan, extrapolating odometry where needed (end of stream).
@@ -482,29 +649,71 @@ impl Localizer {
             ess: self.filter.ess(),
             particles: self.filter.particles().len(),
             extrapolated,
-            mean_beam_log_likelihood: f64::NAN,
+            fit: None,
+            injected_fraction: 0.0,
+            reinitialized: false,
+            global: self.global_phase,
             update_ns: None,
         };
-        let estimate;
+        let nan_estimate = Estimate {
+            pose: Pose2::new(f64::NAN, f64::NAN, f64::NAN),
+            covariance: [[f64::NAN; 3]; 3],
+        };
+        let health;
         if beams.used > 0 && self.initialized {
-            report.mean_beam_log_likelihood = self.filter.weigh(
+            let fit = self.filter.weigh(
                 self.caster.as_ref(),
                 &self.table,
                 self.config.base_from_laser,
                 &self.angles,
                 &self.measured,
             );
+            report.fit = Some(fit);
             report.skipped = false;
             report.ess = self.filter.ess();
-            estimate = self.filter.estimate();
-            report.resampled = self.filter.resample_if_needed();
-        } else {
-            self.counters.skipped_scans += 1;
-            estimate = self.filter.estimate();
+            let whole = self.filter.estimate().unwrap_or(nan_estimate);
+            let (estimate, clusters, best_weight) = self.cluster_estimate(whole);
+            health = self.assess(
+                &estimate,
+                clusters,
+                best_weight,
+                report.ess / report.particles.max(1) as f64,
+            );
+            self.update_recovery(fit.avg_beam_likelihood);
+            let (resampled, injected) = self.resample(report.ess, health);
+            report.resampled = resampled;
+            report.injected_fraction = injected;
+            if self.global_phase && health.state == HealthState::Converged {
+                self.global_phase = false;
+            }
+            report.reinitialized = self.check_lost(scan.stamp, health);
+            if let (Some(t0), Some(c)) = (started, self.clock.as_ref()) {
+                report.update_ns = Some(c().saturating_sub(t0));
+            }
+            return ScanResult {
+                stamp: scan.stamp,
+                estimate,
+                whole_set: whole,
+                clusters,
+                health,
+                report,
+            };
         }
-        let estimate = estimate.unwrap_or(Estimate {
-            pose: Pose2::new(f64::NAN, f64::NAN, f64::NAN),
-            covariance: [[f64::NAN; 3]; 3],
+        self.counters.skipped_scans += 1;
+        let whole = self.filter.estimate().unwrap_or(nan_estimate);
+        let (estimate, clusters, best_weight) = self.cluster_estimate(whole);
+        health = self.last_health.unwrap_or(Health {
+            state: HealthState::Uncertain,
+            score: 0.0,
+            inputs: HealthInputs {
+                explained_fraction: f64::NAN,
+                spread_m: f64::NAN,
+                spread_rad: f64::NAN,
+                best_cluster_weight: best_weight,
+                ess_fraction: f64::NAN,
+                clusters,
+            },
+            smoothed_fraction: f64::NAN,
         });
         if let (Some(t0), Some(c)) = (started, self.clock.as_ref()) {
             report.update_ns = Some(c().saturating_sub(t0));
@@ -512,7 +721,133 @@ impl Localizer {
         ScanResult {
             stamp: scan.stamp,
             estimate,
+            whole_set: whole,
+            clusters,
+            health,
             report,
+        }
+    }
+
+    /// The reported estimate: the heaviest cluster's mean and covariance, or the whole
+    /// set's. Also the cluster count and the reported cluster's weight.
+    fn cluster_estimate(&self, whole: Estimate) -> (Estimate, usize, f64) {
+        match self.config.clustering {
+            Some(bins) => {
+                let c = self.filter.clusters(bins);
+                match c.first() {
+                    Some(best) => (
+                        Estimate {
+                            pose: best.mean,
+                            covariance: best.covariance,
+                        },
+                        c.len(),
+                        best.weight,
+                    ),
+                    None => (whole, 0, 0.0),
+                }
+            }
+            None => (whole, 1, 1.0),
+        }
+    }
+
+    /// Health of `estimate` against the current scan's used beams.
+    fn assess(
+        &mut self,
+        estimate: &Estimate,
+        clusters: usize,
+        best_weight: f64,
+        ess_fraction: f64,
+    ) -> Health {
+        let laser = estimate.pose.compose(self.config.base_from_laser);
+        let max_m = self.caster.max_range_m().min(self.table.max_range_m());
+        let tol = self.config.health.explain_tolerance_m;
+        let mut explained = 0usize;
+        for (a, &z) in self.angles.iter().zip(&self.measured_m) {
+            let d = self.caster.cast(laser.translation(), laser.theta + a);
+            let both_max = z >= max_m - tol && d >= max_m - tol;
+            if both_max || (z - d).abs() <= tol {
+                explained += 1;
+            }
+        }
+        let c = estimate.covariance;
+        let inputs = HealthInputs {
+            explained_fraction: explained as f64 / self.angles.len().max(1) as f64,
+            spread_m: (c[0][0] + c[1][1]).max(0.0).sqrt(),
+            spread_rad: c[2][2].max(0.0).sqrt(),
+            best_cluster_weight: best_weight,
+            ess_fraction,
+            clusters,
+        };
+        let h = self.monitor.update(inputs, self.global_phase);
+        self.last_health = Some(h);
+        h
+    }
+
+    fn update_recovery(&mut self, w_avg: f64) {
+        let Some(r) = self.config.recovery else {
+            return;
+        };
+        if !(w_avg.is_finite() && w_avg > 0.0) {
+            return;
+        }
+        self.w_slow = Some(
+            self.w_slow
+                .map_or(w_avg, |w| w + r.alpha_slow * (w_avg - w)),
+        );
+        self.w_fast = Some(
+            self.w_fast
+                .map_or(w_avg, |w| w + r.alpha_fast * (w_avg - w)),
+        );
+    }
+
+    /// Resamples when due. Returns (resampled, injected fraction).
+    fn resample(&mut self, ess: f64, _health: Health) -> (bool, f64) {
+        let n = self.filter.particles().len();
+        let target = self.config.filter.particles;
+        let count = if self.global_phase {
+            let mut k = self.config.global.kld;
+            k.min_particles = k.min_particles.max(target);
+            k.max_particles = k.max_particles.max(k.min_particles);
+            ResampleCount::Kld(k)
+        } else if let Some(k) = self.config.kld {
+            ResampleCount::Kld(k)
+        } else {
+            ResampleCount::Fixed(target)
+        };
+        let due = ess < self.config.filter.resample_ess_fraction * n as f64
+            || matches!(count, ResampleCount::Fixed(m) if m != n);
+        if !due {
+            return (false, 0.0);
+        }
+        let inject = match (self.config.recovery, self.w_slow, self.w_fast) {
+            (Some(r), Some(slow), Some(fast)) if slow > 0.0 && !self.global_phase => {
+                (1.0 - fast / slow).clamp(0.0, r.max_inject_fraction)
+            }
+            _ => 0.0,
+        };
+        self.filter.resample_with(
+            &ResamplePlan {
+                count,
+                inject_fraction: inject,
+            },
+            Some(&self.free),
+        );
+        (true, inject)
+    }
+
+    /// Tracks sustained `lost`; re-initialises globally when it lasts. Returns whether it did.
+    fn check_lost(&mut self, stamp: Stamp, health: Health) -> bool {
+        if health.state != HealthState::Lost {
+            self.lost_since = None;
+            return false;
+        }
+        let since = *self.lost_since.get_or_insert(stamp);
+        match self.config.global.reinit_after_lost_s {
+            Some(after) if stamp.secs_since(since) >= after => {
+                self.initialize_global(stamp);
+                true
+            }
+            _ => false,
         }
     }
 
@@ -520,6 +855,7 @@ impl Localizer {
     fn select_beams(&mut self, scan: &LaserScan) -> BeamCounts {
         self.angles.clear();
         self.measured.clear();
+        self.measured_m.clear();
         let mut counts = BeamCounts::default();
         let n = scan.ranges_m.len();
         let k = self.config.filter.beams.min(n);
@@ -558,6 +894,11 @@ impl Localizer {
             counts.used += 1;
             self.angles.push(scan.beam_angle_rad(i));
             self.measured.push(z);
+            self.measured_m.push(if z == self.table.width() - 1 {
+                self.table.max_range_m()
+            } else {
+                r
+            });
         }
         counts
     }

@@ -462,3 +462,82 @@ mod tests {
         );
     }
 }
+
+/// The free space particles may be drawn from: the enclosed free cells of ../CONTRACT.md
+/// (or those of a mask), with uniform sampling of a pose inside them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreeSpace {
+    geometry: GridGeometry,
+    cells: Vec<u32>,
+}
+
+impl FreeSpace {
+    /// The enclosed free space of a grid ([`OccupancyGrid::enclosed_free_mask`]). Falls back
+    /// to every free cell when no free cell is enclosed (a map with no walls around it).
+    pub fn enclosed(grid: &OccupancyGrid) -> Self {
+        let mask = grid.enclosed_free_mask();
+        let space = Self::from_mask(grid, &mask);
+        if !space.is_empty() {
+            return space;
+        }
+        let all: Vec<bool> = grid.cells().iter().map(|&c| c == CellState::Free).collect();
+        Self::from_mask(grid, &all)
+    }
+
+    /// The free cells of `grid` where `mask` is true (indexed like the grid's cells).
+    pub fn from_mask(grid: &OccupancyGrid, mask: &[bool]) -> Self {
+        let cells = grid
+            .cells()
+            .iter()
+            .zip(mask)
+            .enumerate()
+            .filter(|(_, (c, m))| **m && **c == CellState::Free)
+            .map(|(i, _)| i as u32)
+            .collect();
+        Self {
+            geometry: *grid.geometry(),
+            cells,
+        }
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// True when there is no free cell.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Area, square metres.
+    pub fn area_m2(&self) -> f64 {
+        self.cells.len() as f64 * self.geometry.resolution_m().powi(2)
+    }
+
+    /// Whether a map-frame point lies in the free space (binary search; cells are sorted).
+    pub fn contains(&self, p: Point2) -> bool {
+        self.geometry.cell_of(p).is_some_and(|c| {
+            self.cells
+                .binary_search(&(self.geometry.index(c) as u32))
+                .is_ok()
+        })
+    }
+
+    /// A pose drawn uniformly: a uniform cell, a uniform point in it, a uniform heading.
+    /// `None` when empty.
+    pub fn sample<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Option<Pose2> {
+        use rand::RngExt;
+        if self.cells.is_empty() {
+            return None;
+        }
+        let i = self.cells[rng.random_range(0..self.cells.len())] as usize;
+        let c = self.geometry.cell_at(i);
+        let p = self.geometry.cells_to_map(Point2::new(
+            c.col as f64 + rng.random::<f64>(),
+            c.row as f64 + rng.random::<f64>(),
+        ));
+        let theta = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        Some(Pose2::new(p.x, p.y, theta))
+    }
+}
