@@ -1,6 +1,7 @@
 //! `sextant`: the command line of the Sextant localizer.
 
 mod cmd;
+mod pipeline;
 
 use clap::{Parser, Subcommand};
 

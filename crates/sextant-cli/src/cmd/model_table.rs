@@ -77,7 +77,10 @@ fn write_png(table: &BeamTable, path: &std::path::Path) -> anyhow::Result<()> {
     let w = table.width();
     let scale = (600 / w).max(1) as u32;
     let size = w as u32 * scale;
-    let max = (0..w * w).map(|i| table.prob(i / w, i % w)).fold(0.0, f64::max).sqrt();
+    let max = (0..w * w)
+        .map(|i| table.prob(i / w, i % w))
+        .fold(0.0, f64::max)
+        .sqrt();
     let img = image::RgbImage::from_fn(size, size, |px, py| {
         let d = (px / scale) as usize;
         let z = w - 1 - (py / scale) as usize;
@@ -89,7 +92,12 @@ fn write_png(table: &BeamTable, path: &std::path::Path) -> anyhow::Result<()> {
 
 /// A perceptual dark-blue → teal → yellow ramp (viridis-like, 4 stops).
 fn colormap(t: f32) -> image::Rgb<u8> {
-    const STOPS: [[f32; 3]; 4] = [[68.0, 1.0, 84.0], [49.0, 104.0, 142.0], [53.0, 183.0, 121.0], [253.0, 231.0, 37.0]];
+    const STOPS: [[f32; 3]; 4] = [
+        [68.0, 1.0, 84.0],
+        [49.0, 104.0, 142.0],
+        [53.0, 183.0, 121.0],
+        [253.0, 231.0, 37.0],
+    ];
     let t = t.clamp(0.0, 1.0) * 3.0;
     let i = (t.floor() as usize).min(2);
     let f = t - i as f32;
