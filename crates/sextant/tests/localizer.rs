@@ -205,7 +205,10 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
     let c = converged_after(&errs).expect("converges");
     let worst_p = errs[c..].iter().map(|e| e.1).fold(0.0, f64::max);
     let worst_h = errs[c..].iter().map(|e| e.2).fold(0.0, f64::max);
-    eprintln!("converged at {} s; worst after: {worst_p} m, {worst_h} rad", errs[c].0);
+    eprintln!(
+        "converged at {} s; worst after: {worst_p} m, {worst_h} rad",
+        errs[c].0
+    );
     assert!(
         worst_p < 0.05 && worst_h < 1f64.to_radians(),
         "after convergence: worst {worst_p} m, {worst_h} rad"
