@@ -25,6 +25,8 @@ enum Command {
     Model(ModelCommand),
     /// Simulate a drive on a map and write the sequence.
     Simulate(cmd::simulate::SimulateArgs),
+    /// Repeated simulated runs: global localization, kidnap recovery, wheel slip.
+    Experiment(cmd::experiment::ExperimentArgs),
 }
 
 #[derive(Subcommand)]
@@ -49,6 +51,7 @@ fn main() -> std::process::ExitCode {
         Command::Map(MapCommand::Generate(a)) => cmd::map_generate::run(a),
         Command::Model(ModelCommand::Table(a)) => cmd::model_table::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Experiment(a) => cmd::experiment::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -30,6 +30,9 @@ pub struct DemoArgs {
     /// Laps to drive.
     #[arg(long, default_value_t = 3.0)]
     pub laps: f64,
+    /// Model max range, metres (the sensor table and ray casting).
+    #[arg(long, default_value_t = 10.0)]
+    pub max_range_m: f64,
     /// Scenario: nominal, laser-offset, slip, obstacles.
     #[arg(long, default_value = "nominal")]
     pub scenario: String,
@@ -70,6 +73,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             ..Default::default()
         },
         base_from_laser: recording.base_from_laser,
+        max_range_m: args.max_range_m,
         ..Default::default()
     };
     let run = pipeline::localize(

@@ -1,6 +1,7 @@
 //! One module per subcommand: its clap arguments and its `run`.
 
 pub mod demo;
+pub mod experiment;
 pub mod map_generate;
 pub mod map_info;
 pub mod model_table;

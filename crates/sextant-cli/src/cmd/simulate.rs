@@ -82,6 +82,10 @@ pub struct SimulateArgs {
     /// Preset. By default racing with `--path`, indoor without.
     #[arg(long, value_enum)]
     pub preset: Option<Preset>,
+    /// Teleport the vehicle (half the path ahead, odometry not told) at this time,
+    /// seconds from the start.
+    #[arg(long)]
+    pub kidnap_at: Option<f64>,
     /// Output folder (created when missing).
     #[arg(long)]
     pub out: PathBuf,
@@ -126,6 +130,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         None => StopCondition::DurationS(args.duration),
     };
     args.scenario.apply(&mut config);
+    if let Some(at_s) = args.kidnap_at {
+        config.kidnap = Some(sextant_sim::KidnapConfig {
+            at_s,
+            ..Default::default()
+        });
+    }
     let out = sextant_sim::simulate(grid, &points, &config, args.seed)?;
 
     std::fs::create_dir_all(args.out.join("bag"))
