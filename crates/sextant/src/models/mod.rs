@@ -5,4 +5,8 @@ pub mod beam;
 pub mod motion;
 
 pub use beam::{BeamModelError, BeamModelParams, BeamTable};
-pub use motion::{MotionModel, NoiseScaling, OdomDeltaParams, OdomStep, VelocityParams};
+pub use motion::{
+    BEARING_MIN_TRANS_M, DiffDecomposition, MotionModel, MotionModelError, NoiseScaling,
+    OdomAlphas, OdomDeltaParams, OdomStep, SpeedAwareParams, VelocityParams,
+    decompose_differential,
+};
