@@ -3,6 +3,7 @@
 //! This crate is the core and the API boundary. It does no IO, reads no clock and holds
 //! no global RNG: time stamps and random generators are arguments.
 
+pub mod beams;
 pub mod geom;
 pub mod map;
 pub mod raycast;
