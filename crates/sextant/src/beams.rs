@@ -35,8 +35,8 @@
 //!   min(K, n) distinct indices (K ≥ n selects every beam). The selection then stays sorted
 //!   and distinct but may lose exact left–right symmetry. SynPF instead stops at the last
 //!   beam and may return fewer than K.
-//! - A scan whose first angle or increment is not finite, or whose increment is 0, gets the
-//!   even stride (counted by no one: it is a property of the scan, not of a beam).
+//! - A scan whose first angle or increment is not finite, or whose increment is 0, has no
+//!   usable beam angles, so it gets the even stride, which needs only indices.
 
 use crate::geom::wrap_angle;
 use crate::msg::LaserScan;

@@ -348,6 +348,11 @@ impl LikelihoodField {
         &self.geometry
     }
 
+    /// Heap bytes owned: 4 per cell, 8 per cell with a pose penalty.
+    pub fn heap_bytes(&self) -> usize {
+        (self.cell_log_p.capacity() + self.cell_penalty.capacity()) * std::mem::size_of::<f32>()
+    }
+
     /// ln p of an endpoint in each cell, indexed like the grid's cells.
     pub fn cell_log_likelihoods(&self) -> &[f32] {
         &self.cell_log_p
@@ -698,9 +703,11 @@ mod tests {
             // No beams: the log-likelihood is the penalty alone.
             assert_abs_diff_eq!(f.log_likelihood(pose, &[], &[]), expected, epsilon = 1e-6);
         }
+        assert_eq!(f.heap_bytes(), 2 * 4 * 100);
         // Off by default.
         let plain = field(LikelihoodFieldParams::default());
         assert_eq!(plain.position_log_penalty(Point2::new(0.55, 0.55)), 0.0);
+        assert_eq!(plain.heap_bytes(), 4 * 100);
     }
 
     /// A 30 × 20 grid of 5 cm cells with a rotated, offset origin, random occupied and
