@@ -36,7 +36,7 @@ use std::collections::BinaryHeap;
 
 use sextant::map::distance_transform;
 use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
-use sextant::{CellState, GridGeometry, OccupancyGrid, Point2, Pose2};
+use sextant::{GridGeometry, OccupancyGrid, Point2, Pose2};
 
 use crate::SimError;
 use crate::error::{check_non_negative, check_positive};
@@ -156,65 +156,7 @@ pub fn centerline_widths(
         .collect())
 }
 
-/// The sheltered free cells (module doc).
-pub fn sheltered_mask(grid: &OccupancyGrid, range_m: f64) -> Vec<bool> {
-    let g = grid.geometry();
-    let (w, h) = (g.width(), g.height());
-    let blocking: Vec<bool> = grid.cells().iter().map(|&c| c != CellState::Free).collect();
-    let mut pairs_ok = vec![0u8; w * h];
-    for (dx, dy) in [(1i64, 0i64), (0, 1), (1, 1), (1, -1)] {
-        let step_m = g.resolution_m() * ((dx * dx + dy * dy) as f64).sqrt();
-        let limit = (range_m / step_m).ceil() as u32;
-        let a = directional_steps(w, h, &blocking, dx, dy, limit);
-        let b = directional_steps(w, h, &blocking, -dx, -dy, limit);
-        for i in 0..w * h {
-            if a[i] <= limit && b[i] <= limit {
-                pairs_ok[i] += 1;
-            }
-        }
-    }
-    (0..w * h)
-        .map(|i| !blocking[i] && pairs_ok[i] >= 2)
-        .collect()
-}
-
-/// Steps from each cell to the first blocking cell in direction (dx, dy), `limit + 1`
-/// when none is within `limit` steps or the border comes first.
-fn directional_steps(
-    w: usize,
-    h: usize,
-    blocking: &[bool],
-    dx: i64,
-    dy: i64,
-    limit: u32,
-) -> Vec<u32> {
-    let mut steps = vec![limit + 1; w * h];
-    let cols: Vec<usize> = if dx > 0 {
-        (0..w).rev().collect()
-    } else {
-        (0..w).collect()
-    };
-    let rows: Vec<usize> = if dy > 0 {
-        (0..h).rev().collect()
-    } else {
-        (0..h).collect()
-    };
-    for &row in &rows {
-        for &col in &cols {
-            let (nc, nr) = (col as i64 + dx, row as i64 + dy);
-            if nc < 0 || nr < 0 || nc >= w as i64 || nr >= h as i64 {
-                continue;
-            }
-            let j = nr as usize * w + nc as usize;
-            steps[row * w + col] = if blocking[j] {
-                1
-            } else {
-                (steps[j] + 1).min(limit + 1)
-            };
-        }
-    }
-    steps
-}
+pub use sextant::map::sheltered_mask;
 
 /// A Dijkstra heap entry, ordered by smallest cost first.
 #[derive(PartialEq)]
@@ -601,6 +543,7 @@ fn label_components(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sextant::CellState;
 
     /// A 20 m × 14 m square ring corridor, 2 m wide, walls one cell thick, free outside.
     fn ring(outside: CellState) -> OccupancyGrid {

@@ -17,7 +17,7 @@
 use crate::cluster::{BinSize, Cluster, clusters, kld_sample_count, normal_quantile};
 use crate::geom::{Pose2, angle_diff, circular_mean, wrap_angle};
 use crate::map::FreeSpace;
-use crate::models::{BeamTable, MotionModel, OdomStep};
+use crate::models::{BeamTable, LikelihoodField, MotionModel, OdomStep};
 use crate::raycast::RayCast;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -284,6 +284,42 @@ impl ParticleFilter {
             .par_iter_mut()
             .zip(self.ranges.par_chunks(k))
             .for_each(|(ll, ranges)| *ll = table.scan_log_likelihood(measured_cells, ranges));
+        self.apply_log_likelihoods(k)
+    }
+
+    /// Weighs every particle with the likelihood field (Probabilistic Robotics Table 6.3):
+    /// beam endpoints from each particle's laser pose, no ray casting. Beams the field
+    /// does not use (max range, invalid) add nothing. Same normalisation as [`Self::weigh`].
+    pub fn weigh_field(
+        &mut self,
+        field: &LikelihoodField,
+        base_from_laser: Pose2,
+        beam_angles_rad: &[f64],
+        ranges_m: &[f32],
+    ) -> WeighStats {
+        let n = self.set.len();
+        let k = ranges_m.iter().filter(|&&r| field.beam_used(r)).count();
+        if n == 0 || k == 0 {
+            return WeighStats {
+                mean_beam_log_likelihood: f64::NAN,
+                avg_beam_likelihood: f64::NAN,
+            };
+        }
+        self.laser_poses.clear();
+        self.laser_poses
+            .extend((0..n).map(|i| self.set.pose(i).compose(base_from_laser)));
+        self.scratch.resize(n, 0.0);
+        field.weigh_batch(
+            &self.laser_poses,
+            beam_angles_rad,
+            ranges_m,
+            &mut self.scratch,
+        );
+        self.apply_log_likelihoods(k)
+    }
+
+    /// Adds `squash · scratch[i]` to each log weight and normalises; `k` beams were used.
+    fn apply_log_likelihoods(&mut self, k: usize) -> WeighStats {
         let squash = self.config.squash;
         let (mut prior_mean, mut avg) = (0.0, 0.0);
         for (lw, ll) in self.set.log_weight.iter_mut().zip(&self.scratch) {

@@ -35,6 +35,7 @@
 //! `Localizer` is `Send`; share it as [`SharedLocalizer`] (`Arc<Mutex<_>>`): every call
 //! takes `&mut self`, so the lock makes concurrent feeding safe by construction.
 
+use crate::beams::{BeamSelection, ScanGeometry};
 use crate::cluster::BinSize;
 use crate::filter::{
     Estimate, FilterConfig, KldConfig, ParticleFilter, ResampleCount, ResamplePlan, WeighStats,
@@ -44,6 +45,7 @@ use crate::health::{Health, HealthConfig, HealthInputs, HealthMonitor, HealthSta
 use crate::map::FreeSpace;
 use crate::map::OccupancyGrid;
 use crate::models::{BeamModelError, BeamModelParams, BeamTable, MotionModel, OdomStep};
+use crate::models::{LikelihoodField, LikelihoodFieldError, LikelihoodFieldParams};
 use crate::msg::{Event, LaserScan, Odometry, Stamp};
 use crate::raycast::{Backend, RayCast, RayCastConfig, RayCastError};
 use std::collections::VecDeque;
@@ -62,6 +64,9 @@ pub enum LocalizerError {
     /// The sensor table could not be built.
     #[error("beam model: {0}")]
     BeamModel(#[from] BeamModelError),
+    /// The likelihood field could not be built.
+    #[error("likelihood field: {0}")]
+    LikelihoodField(#[from] LikelihoodFieldError),
     /// A setting is out of range.
     #[error("config field `{field}`: {reason}")]
     Config {
@@ -113,6 +118,20 @@ pub struct LocalizerConfig {
     pub global: GlobalConfig,
     /// Health thresholds.
     pub health: HealthConfig,
+    /// Which beams a scan contributes. By default even stride.
+    pub beam_selection: BeamSelection,
+    /// The sensor model used in tracking. By default the seed's beam model.
+    pub sensor: SensorModel,
+}
+
+/// The sensor models a config can pick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum SensorModel {
+    /// The seed's beam model with its precomputed table (ray casting).
+    #[default]
+    Beam,
+    /// The likelihood field (no ray casting).
+    LikelihoodField(LikelihoodFieldParams),
 }
 
 /// Augmented MCL (Probabilistic Robotics Table 8.3) on the normalised per-beam
@@ -151,6 +170,10 @@ pub struct GlobalConfig {
     /// Re-initialise globally after the health has been `lost` this long, seconds.
     /// By default 0.5; `None` never.
     pub reinit_after_lost_s: Option<f64>,
+    /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
+    /// with these parameters; the tracking sensor takes over once converged. By default
+    /// on, with the field's defaults. `None` keeps the tracking sensor throughout.
+    pub likelihood_field: Option<LikelihoodFieldParams>,
 }
 
 impl Default for GlobalConfig {
@@ -162,6 +185,7 @@ impl Default for GlobalConfig {
                 ..KldConfig::default()
             },
             reinit_after_lost_s: Some(0.5),
+            likelihood_field: Some(LikelihoodFieldParams::default()),
         }
     }
 }
@@ -185,6 +209,8 @@ impl Default for LocalizerConfig {
             clustering: Some(BinSize::default()),
             global: GlobalConfig::default(),
             health: HealthConfig::default(),
+            beam_selection: BeamSelection::default(),
+            sensor: SensorModel::default(),
         }
     }
 }
@@ -305,6 +331,10 @@ pub struct Localizer {
     last_health: Option<Health>,
     global_phase: bool,
     lost_since: Option<Stamp>,
+    grid: OccupancyGrid,
+    tracking_field: Option<LikelihoodField>,
+    global_field: Option<LikelihoodField>,
+    ranges_f32: Vec<f32>,
 }
 
 impl std::fmt::Debug for Localizer {
@@ -366,6 +396,19 @@ impl Localizer {
             BeamTable::default_width(config.max_range_m, cell_m),
             cell_m,
         )?;
+        config
+            .beam_selection
+            .validate()
+            .map_err(|e| LocalizerError::Config {
+                field: "beam_selection",
+                reason: e.to_string(),
+            })?;
+        let tracking_field = match config.sensor {
+            SensorModel::Beam => None,
+            SensorModel::LikelihoodField(p) => {
+                Some(LikelihoodField::new(grid, &Self::field_params(p, &config))?)
+            }
+        };
         Ok(Self {
             config,
             caster,
@@ -381,13 +424,17 @@ impl Localizer {
             measured: Vec::new(),
             measured_m: Vec::new(),
             angles: Vec::new(),
-            free: FreeSpace::enclosed(grid),
+            free: FreeSpace::for_localization(grid),
             w_slow: None,
             w_fast: None,
             monitor: HealthMonitor::new(config.health),
             last_health: None,
             global_phase: false,
             lost_since: None,
+            tracking_field,
+            global_field: None,
+            grid: grid.clone(),
+            ranges_f32: Vec::new(),
         })
     }
 
@@ -434,6 +481,13 @@ impl Localizer {
     /// Global localization: spreads `global.particles` particles uniformly over the free
     /// space (uniform heading). Prediction starts from `stamp` unless a run is under way.
     pub fn initialize_global(&mut self, stamp: Stamp) {
+        if self.global_field.is_none()
+            && let Some(p) = self.config.global.likelihood_field
+        {
+            // Built once, on first use; parameters were validated with the config.
+            self.global_field =
+                LikelihoodField::new(&self.grid, &Self::field_params(p, &self.config)).ok();
+        }
         self.filter
             .init_uniform(&self.free, self.config.global.particles);
         self.initialized = true;
@@ -452,6 +506,15 @@ impl Localizer {
     /// True while global localization is in progress.
     pub fn is_global(&self) -> bool {
         self.global_phase
+    }
+
+    /// Field parameters with the localizer's max range (so max-range beams are skipped).
+    fn field_params(
+        mut p: LikelihoodFieldParams,
+        config: &LocalizerConfig,
+    ) -> LikelihoodFieldParams {
+        p.max_range_m = config.max_range_m;
+        p
     }
 
     fn reset_belief_state(&mut self) {
@@ -661,13 +724,31 @@ impl Localizer {
         };
         let health;
         if beams.used > 0 && self.initialized {
-            let fit = self.filter.weigh(
-                self.caster.as_ref(),
-                &self.table,
-                self.config.base_from_laser,
-                &self.angles,
-                &self.measured,
-            );
+            let field = if self.global_phase {
+                self.global_field.as_ref().or(self.tracking_field.as_ref())
+            } else {
+                self.tracking_field.as_ref()
+            };
+            let fit = match field {
+                Some(field) => {
+                    self.ranges_f32.clear();
+                    self.ranges_f32
+                        .extend(self.measured_m.iter().map(|&r| r as f32));
+                    self.filter.weigh_field(
+                        field,
+                        self.config.base_from_laser,
+                        &self.angles,
+                        &self.ranges_f32,
+                    )
+                }
+                None => self.filter.weigh(
+                    self.caster.as_ref(),
+                    &self.table,
+                    self.config.base_from_laser,
+                    &self.angles,
+                    &self.measured,
+                ),
+            };
             report.fit = Some(fit);
             report.skipped = false;
             report.ess = self.filter.ess();
@@ -872,12 +953,8 @@ impl Localizer {
         } else {
             0.0
         };
-        for j in 0..k {
-            let i = if k == 1 {
-                n / 2
-            } else {
-                (j * (n - 1) + (k - 1) / 2) / (k - 1)
-            };
+        let geometry = ScanGeometry::of(scan);
+        for i in self.config.beam_selection.select(&geometry, k) {
             let r = scan.ranges_m[i] as f64;
             let z = if r.is_nan() {
                 counts.nan += 1;

@@ -463,6 +463,70 @@ mod tests {
     }
 }
 
+/// The sheltered free cells: free cells that have a non-free cell within `range_m` on both
+/// sides along at least 2 of the 4 axes (horizontal, vertical, two diagonals) — corridors,
+/// their junctions and rooms, but not the open outside along a wall. Indexed like
+/// [`OccupancyGrid::cells`]. Used where the enclosed free space misses the drivable area
+/// (Levine: corridors open onto a free outside).
+pub fn sheltered_mask(grid: &OccupancyGrid, range_m: f64) -> Vec<bool> {
+    let g = grid.geometry();
+    let (w, h) = (g.width(), g.height());
+    let blocking: Vec<bool> = grid.cells().iter().map(|&c| c != CellState::Free).collect();
+    let mut pairs_ok = vec![0u8; w * h];
+    for (dx, dy) in [(1i64, 0i64), (0, 1), (1, 1), (1, -1)] {
+        let step_m = g.resolution_m() * ((dx * dx + dy * dy) as f64).sqrt();
+        let limit = (range_m / step_m).ceil() as u32;
+        let a = directional_steps(w, h, &blocking, dx, dy, limit);
+        let b = directional_steps(w, h, &blocking, -dx, -dy, limit);
+        for i in 0..w * h {
+            if a[i] <= limit && b[i] <= limit {
+                pairs_ok[i] += 1;
+            }
+        }
+    }
+    (0..w * h)
+        .map(|i| !blocking[i] && pairs_ok[i] >= 2)
+        .collect()
+}
+
+/// Steps from each cell to the first blocking cell in direction (dx, dy), `limit + 1`
+/// when none is within `limit` steps or the border comes first.
+fn directional_steps(
+    w: usize,
+    h: usize,
+    blocking: &[bool],
+    dx: i64,
+    dy: i64,
+    limit: u32,
+) -> Vec<u32> {
+    let mut steps = vec![limit + 1; w * h];
+    let cols: Vec<usize> = if dx > 0 {
+        (0..w).rev().collect()
+    } else {
+        (0..w).collect()
+    };
+    let rows: Vec<usize> = if dy > 0 {
+        (0..h).rev().collect()
+    } else {
+        (0..h).collect()
+    };
+    for &row in &rows {
+        for &col in &cols {
+            let (nc, nr) = (col as i64 + dx, row as i64 + dy);
+            if nc < 0 || nr < 0 || nc >= w as i64 || nr >= h as i64 {
+                continue;
+            }
+            let j = nr as usize * w + nc as usize;
+            steps[row * w + col] = if blocking[j] {
+                1
+            } else {
+                (steps[j] + 1).min(limit + 1)
+            };
+        }
+    }
+    steps
+}
+
 /// The free space particles may be drawn from: the enclosed free cells of ../CONTRACT.md
 /// (or those of a mask), with uniform sampling of a pose inside them.
 #[derive(Debug, Clone, PartialEq)]
@@ -482,6 +546,27 @@ impl FreeSpace {
         }
         let all: Vec<bool> = grid.cells().iter().map(|&c| c == CellState::Free).collect();
         Self::from_mask(grid, &all)
+    }
+
+    /// The free space for global localization and injection: the enclosed free space
+    /// **united with** the sheltered free space ([`sheltered_mask`], 10 m).
+    /// **Deviation from ../CONTRACT.md:** the enclosed rule alone misses Levine's
+    /// corridors, which open onto the free outside; the sheltered cells add them (and
+    /// race-track lanes are in both), while the open outside stays out.
+    pub fn for_localization(grid: &OccupancyGrid) -> Self {
+        let enclosed = grid.enclosed_free_mask();
+        let sheltered = sheltered_mask(grid, 10.0);
+        let mask: Vec<bool> = enclosed
+            .iter()
+            .zip(&sheltered)
+            .map(|(a, b)| *a || *b)
+            .collect();
+        let space = Self::from_mask(grid, &mask);
+        if space.is_empty() {
+            Self::enclosed(grid)
+        } else {
+            space
+        }
     }
 
     /// The free cells of `grid` where `mask` is true (indexed like the grid's cells).

@@ -437,3 +437,130 @@ fn extrapolation_follows_the_twist() {
         r[0].estimate.pose
     );
 }
+
+/// A stream whose truth jumps `jump_s` seconds ahead along the loop at `kidnap_s`,
+/// while odometry goes on as if nothing happened.
+fn make_kidnap_stream(duration_s: f64, kidnap_s: f64, jump_s: f64, seed: u64) -> Stream {
+    let mut s = make_stream(duration_s, Pose2::IDENTITY, seed);
+    let map = world_map();
+    let caster = ExactCaster::new(
+        &map,
+        RayCastConfig {
+            max_range_m: 12.0,
+            unknown_blocks: false,
+        },
+    )
+    .unwrap();
+    for (scan, truth) in s.scans.iter_mut().zip(s.truth.iter_mut()) {
+        let t = scan.stamp.as_secs_f64();
+        if t < kidnap_s {
+            continue;
+        }
+        let (pose, _, _) = truth_at(t + jump_s);
+        truth.1 = pose;
+        for (i, r) in scan.ranges_m.iter_mut().enumerate() {
+            let d = caster.cast(
+                pose.translation(),
+                pose.theta + scan.angle_min_rad + i as f64 * scan.angle_increment_rad,
+            );
+            *r = if d >= 12.0 { 30.0 } else { d as f32 };
+        }
+    }
+    s
+}
+
+#[test]
+fn global_localization_converges_and_shrinks() {
+    let s = make_stream(12.0, Pose2::IDENTITY, 4);
+    let mut config = config(Pose2::IDENTITY);
+    config.global.particles = 8000;
+    config.global.kld.max_particles = 8000;
+    let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+    loc.initialize_global(Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    assert_eq!(results[0].report.particles, 8000);
+    assert!(results[0].report.global);
+    let errs = errors(&results, &s);
+    let c = converged_after(&errs).expect("global localization converges");
+    assert!(errs[c].0 <= 5.0, "converged only at {} s", errs[c].0);
+    let last = results.last().unwrap();
+    assert!(!last.report.global, "the global phase ended");
+    assert_eq!(last.report.particles, 1000, "back to the tracking count");
+    assert_eq!(last.health.state, sextant::health::HealthState::Converged);
+}
+
+#[test]
+fn kidnap_is_detected_and_recovered() {
+    let (kidnap_s, jump_s) = (4.0, 6.0);
+    let s = make_kidnap_stream(14.0, kidnap_s, jump_s, 5);
+    let mut config = config(Pose2::IDENTITY);
+    config.global.particles = 8000;
+    config.global.kld.max_particles = 8000;
+    let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    let before: Vec<_> = results
+        .iter()
+        .filter(|r| r.stamp.as_secs_f64() < kidnap_s)
+        .collect();
+    assert!(
+        before
+            .iter()
+            .skip(10)
+            .all(|r| r.health.state == sextant::health::HealthState::Converged)
+    );
+    let detected = results
+        .iter()
+        .find(|r| {
+            r.stamp.as_secs_f64() >= kidnap_s
+                && r.health.state == sextant::health::HealthState::Lost
+        })
+        .expect("the kidnap is detected");
+    assert!(
+        detected.stamp.as_secs_f64() - kidnap_s <= 1.0,
+        "detected at {:?}",
+        detected.stamp
+    );
+    assert!(
+        results
+            .iter()
+            .any(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.injected_fraction > 0.0),
+        "augmented MCL injects particles after the kidnap"
+    );
+    let errs = errors(&results, &s);
+    let after: Vec<_> = errs.iter().copied().filter(|e| e.0 >= kidnap_s).collect();
+    let c = converged_after(&after).expect("re-converges");
+    assert!(
+        after[c].0 - kidnap_s <= 3.0,
+        "re-converged {} s after the kidnap",
+        after[c].0 - kidnap_s
+    );
+}
+
+#[test]
+fn kld_shrinks_the_set_in_tracking() {
+    let s = make_stream(6.0, Pose2::IDENTITY, 6);
+    let mut config = config(Pose2::IDENTITY);
+    config.filter.particles = 3000;
+    config.kld = Some(sextant::filter::KldConfig {
+        min_particles: 300,
+        max_particles: 3000,
+        ..Default::default()
+    });
+    let mut loc = Localizer::new(&world_map(), config, 13).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    let tail = &results[results.len() - 40..];
+    let max_tail = tail.iter().map(|r| r.report.particles).max().unwrap();
+    assert!(
+        max_tail <= 600,
+        "steady tracking keeps {max_tail} particles"
+    );
+    let errs = errors(&results, &s);
+    assert!(
+        errs.iter().skip(40).all(|e| e.1 < 0.1),
+        "KLD tracking stays accurate"
+    );
+}
