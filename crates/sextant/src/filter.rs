@@ -188,6 +188,11 @@ impl ParticleFilter {
         }
     }
 
+    /// Changes the squash exponent (the localizer tempers harder while global).
+    pub fn set_squash(&mut self, squash: f64) {
+        self.config.squash = squash;
+    }
+
     /// Settings.
     pub fn config(&self) -> &FilterConfig {
         &self.config

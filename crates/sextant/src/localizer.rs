@@ -163,13 +163,18 @@ impl Default for RecoveryConfig {
 /// budget, shrinking by KLD-sampling until the health says converged.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GlobalConfig {
-    /// Particles spread at a global (re-)initialisation. By default 20 000.
+    /// Particles spread at a global (re-)initialisation. By default 60 000.
     pub particles: usize,
     /// KLD settings while global; `min_particles` is raised to the tracking count.
     pub kld: KldConfig,
     /// Re-initialise globally after the health has been `lost` this long, seconds.
     /// By default 0.5; `None` never.
     pub reinit_after_lost_s: Option<f64>,
+    /// Squash exponent while global. By default 0.1: one scan must not collapse the
+    /// uniform set onto a few aliased hypotheses before motion can tell them apart.
+    pub squash: f64,
+    /// Fewest particles while global. By default 2000.
+    pub min_particles: usize,
     /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
     /// with these parameters; the tracking sensor takes over once converged. By default
     /// on, with the field's defaults. `None` keeps the tracking sensor throughout.
@@ -179,12 +184,14 @@ pub struct GlobalConfig {
 impl Default for GlobalConfig {
     fn default() -> Self {
         Self {
-            particles: 20_000,
+            particles: 60_000,
             kld: KldConfig {
-                max_particles: 20_000,
+                max_particles: 60_000,
                 ..KldConfig::default()
             },
             reinit_after_lost_s: Some(0.5),
+            squash: 0.1,
+            min_particles: 2000,
             likelihood_field: Some(LikelihoodFieldParams::default()),
         }
     }
@@ -724,6 +731,11 @@ impl Localizer {
         };
         let health;
         if beams.used > 0 && self.initialized {
+            self.filter.set_squash(if self.global_phase {
+                self.config.global.squash
+            } else {
+                self.config.filter.squash
+            });
             let field = if self.global_phase {
                 self.global_field.as_ref().or(self.tracking_field.as_ref())
             } else {
@@ -887,7 +899,10 @@ impl Localizer {
         let target = self.config.filter.particles;
         let count = if self.global_phase {
             let mut k = self.config.global.kld;
-            k.min_particles = k.min_particles.max(target);
+            k.min_particles = k
+                .min_particles
+                .max(target)
+                .max(self.config.global.min_particles);
             k.max_particles = k.max_particles.max(k.min_particles);
             ResampleCount::Kld(k)
         } else if let Some(k) = self.config.kld {

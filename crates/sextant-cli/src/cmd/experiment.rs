@@ -59,7 +59,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 1000)]
     pub particles: usize,
     /// Particles of a global (re-)initialisation.
-    #[arg(long, default_value_t = 20_000)]
+    #[arg(long, default_value_t = 60_000)]
     pub global_particles: usize,
     /// Kidnap time, seconds from the start.
     #[arg(long, default_value_t = 6.0)]

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Acceptance for issue 6: global localization, kidnap recovery and slip on the shared maps.
+# Usage: scripts/acceptance/robust.sh [RUNS] [OUT_DIR]   (not part of CI: long)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+runs="${1:-50}"
+out="${2:-target/acceptance/robust}"
+mkdir -p "$out"
+cargo build --release -q -p sextant-cli
+bin=target/release/sextant
+maps=(../shared/data/maps/f1tenth_levine/levine.yaml
+      ../shared/data/maps/mit_stata_basement/basement_fixed.map.yaml
+      ../shared/data/maps/racetrack_Spielberg/Spielberg_map.yaml
+      ../shared/data/maps/racetrack_Monza/Monza_map.yaml
+      ../shared/data/maps/racetrack_Silverstone/Silverstone_map.yaml)
+for kind in global kidnap; do
+  for map in "${maps[@]}"; do
+    name=$(basename "$(dirname "$map")")
+    "$bin" experiment "$kind" --map "$map" --runs "$runs" --json "$out/$kind-$name.json" | tail -1
+  done
+done
+for map in "${maps[2]}" "${maps[0]}"; do
+  name=$(basename "$(dirname "$map")")
+  "$bin" experiment slip --map "$map" --runs 4 --json "$out/slip-$name.json" | tail -1
+done
