@@ -1,6 +1,7 @@
 //! `sextant`: the command line of the Sextant localizer.
 
 mod cmd;
+mod config;
 mod pipeline;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,10 @@ enum Command {
     Model(ModelCommand),
     /// Simulate a drive on a map and write the sequence.
     Simulate(cmd::simulate::SimulateArgs),
+    /// Localize a recording (rosbag2, MCAP, ROS 1 bag, CARMEN log) on a map.
+    Localize(cmd::localize::LocalizeArgs),
+    /// Score an estimated trajectory against a truth trajectory (TUM files).
+    Eval(cmd::eval::EvalArgs),
 }
 
 #[derive(Subcommand)]
@@ -49,6 +54,8 @@ fn main() -> std::process::ExitCode {
         Command::Map(MapCommand::Generate(a)) => cmd::map_generate::run(a),
         Command::Model(ModelCommand::Table(a)) => cmd::model_table::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Localize(a) => cmd::localize::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

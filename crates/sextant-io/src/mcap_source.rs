@@ -136,7 +136,16 @@ impl RawSource for McapSource {
                         return Some(Err(RecordingError::Io { path, source }));
                     }
                 };
-                let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
+                // A corrupt length must not make the reader allocate without bound: no record
+                // is longer than a generous multiple of the file (chunks compress).
+                let len = file.metadata().map_or(0, |m| m.len());
+                let limit = len.saturating_mul(16).clamp(64 << 20, 1 << 30) as usize;
+                let options =
+                    mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(limit);
+                let reader = mcap::io::MessageReader::new_with_options(
+                    BufReader::with_capacity(1 << 20, file),
+                    options,
+                );
                 self.current = Some((path, reader));
             }
             let (path, reader) = self.current.as_mut().expect("set above");

@@ -1,6 +1,8 @@
 //! One module per subcommand: its clap arguments and its `run`.
 
 pub mod demo;
+pub mod eval;
+pub mod localize;
 pub mod map_generate;
 pub mod map_info;
 pub mod model_table;

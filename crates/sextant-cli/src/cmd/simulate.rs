@@ -6,8 +6,9 @@
 //! - `initial_pose.json`: `{"t", "x", "y", "yaw"}`, the true pose at t = 0;
 //! - `meta.json`: map, path, seed, scenario, counts, LiDAR geometry, `base_to_laser`,
 //!   noise parameters, statistics;
-//! - `bag/`: the sensor streams in a simple CSV form until rosbag2 writing lands
-//!   (`scans.csv`, `odom.csv`, `metadata.json`, described by `bag/README.md`);
+//! - `bag/`: a rosbag2 bag (`metadata.yaml` + `bag.mcap`, MCAP storage, CDR, zstd) with
+//!   `/scan` (LaserScan, frame `laser`), `/odom` (Odometry, `odom` → `base_link`) and
+//!   `/tf_static` (`base_link` → `laser`), header stamp = bag time, as ../shared/data/sim;
 //! - `path_centerline.csv`: the path that was driven (centre-line format, widths measured
 //!   on the map);
 //! - `world.yaml` + `world.png` when the LiDAR saw a different world (`obstacles`);
@@ -17,12 +18,11 @@
 //! (`sextant_sim::route`). The preset is `racing` when a path file is given, `indoor`
 //! otherwise, unless `--preset` says.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde_json::json;
-use sextant::{Event, Point2};
+use sextant::Point2;
 use sextant_sim::route::centerline_widths;
 use sextant_sim::{RouteConfig, Scenario, SimConfig, SimOutput, StopCondition};
 
@@ -144,7 +144,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(world) = &out.world {
         sextant_io::save_map(world, &args.out.join("world.yaml"))?;
     }
-    write_bag(&args.out.join("bag"), &out, &config)?;
+    write_bag(&args.out.join("bag"), &out)?;
     let meta = meta_json(&args, preset, path_meta, &config, &out);
     write_json(&args.out.join("meta.json"), &meta)?;
     write_text(
@@ -187,7 +187,7 @@ fn readme(args: &SimulateArgs, preset: Preset, config: &SimConfig, out: &SimOutp
          - LiDAR at base_from_laser = ({bx}, {by}, {byaw}) (x m, y m, yaw rad).\n\
          - Odometry drift at the end: {drift:.2} m.\n\n\
          Files: `truth.tum` (base_link in the map at every scan stamp), `initial_pose.json`, \
-         `meta.json` (every parameter), `bag/` (sensor streams, see `bag/README.md`), \
+         `meta.json` (every parameter), `bag/` (rosbag2 MCAP: /scan, /odom, /tf_static), \
          `path_centerline.csv` (the path followed){world}.\n",
         map = args.map.display(),
         scenario = args.scenario.name(),
@@ -238,84 +238,9 @@ fn relative_to(target: &Path, base: &Path) -> Option<PathBuf> {
     Some(rel)
 }
 
-const BAG_README: &str = "# Simulated sensor streams (`sextant-sim-csv/1`)
-
-A stand-in for the rosbag2 (MCAP) bag of ../shared/data/sim until Sextant writes rosbag2.
-All stamps are integer nanoseconds of simulation time from 0; lengths in metres, angles in
-radians, counter-clockwise.
-
-## scans.csv (topic /scan, frame `laser`)
-One line per scan, in stamp order, after `#` header lines:
-
-    stamp_ns,angle_min_rad,angle_increment_rad,range_min_m,range_max_m,r_0,r_1,...,r_{n-1}
-
-Beam i points at angle_min_rad + i * angle_increment_rad in the laser frame. A no-return
-reads exactly range_max_m (as f1tenth_gym reports it); readings below range_min_m are
-invalid. Each scan is instantaneous at its stamp.
-
-## odom.csv (topic /odom, frame `odom`, child `base_link`)
-One line per message, in stamp order:
-
-    stamp_ns,x_m,y_m,yaw_rad,speed_mps,yaw_rate_rps
-
-(x, y, yaw) is the dead-reckoned odom_from_base (identity at t = 0); speed_mps is
-twist.linear.x (measured wheel speed), yaw_rate_rps is twist.angular.z (v tan(steer) / L
-from the measured speed, with the configured biases and noise).
-
-## metadata.json
-Counts, rates, frames and base_from_laser (the static transform base_link -> laser).
-";
-
-fn write_bag(dir: &Path, out: &SimOutput, config: &SimConfig) -> anyhow::Result<()> {
-    let mut scans = String::from(
-        "# sextant-sim-csv/1 /scan\n# stamp_ns,angle_min_rad,angle_increment_rad,range_min_m,range_max_m,ranges_m...\n",
-    );
-    let mut odom = String::from(
-        "# sextant-sim-csv/1 /odom\n# stamp_ns,x_m,y_m,yaw_rad,speed_mps,yaw_rate_rps\n",
-    );
-    let (mut n_scans, mut n_odom) = (0usize, 0usize);
-    for e in &out.recording.events {
-        // Writing to a String cannot fail.
-        match e {
-            Event::Scan(s) => {
-                let _ = write!(
-                    scans,
-                    "{},{:?},{:?},{:?},{:?}",
-                    s.stamp.0, s.angle_min_rad, s.angle_increment_rad, s.range_min_m, s.range_max_m
-                );
-                for r in &s.ranges_m {
-                    let _ = write!(scans, ",{r}");
-                }
-                scans.push('\n');
-                n_scans += 1;
-            }
-            Event::Odometry(o) => {
-                let _ = writeln!(
-                    odom,
-                    "{},{:?},{:?},{:?},{:?},{:?}",
-                    o.stamp.0, o.pose.x, o.pose.y, o.pose.theta, o.speed_mps, o.yaw_rate_rps
-                );
-                n_odom += 1;
-            }
-        }
-    }
-    write_text(&dir.join("scans.csv"), &scans)?;
-    write_text(&dir.join("odom.csv"), &odom)?;
-    write_text(&dir.join("README.md"), BAG_README)?;
-    let b = out.recording.base_from_laser;
-    write_json(
-        &dir.join("metadata.json"),
-        &json!({
-            "format": "sextant-sim-csv/1",
-            "topics": {
-                "/scan": { "file": "scans.csv", "type": "sensor_msgs/msg/LaserScan", "frame_id": "laser",
-                           "rate_hz": config.lidar.rate_hz, "count": n_scans },
-                "/odom": { "file": "odom.csv", "type": "nav_msgs/msg/Odometry", "frame_id": "odom",
-                           "child_frame_id": "base_link", "rate_hz": config.odometry.rate_hz, "count": n_odom },
-            },
-            "tf_static": { "parent": "base_link", "child": "laser", "x": b.x, "y": b.y, "yaw": b.theta },
-        }),
-    )
+fn write_bag(dir: &Path, out: &SimOutput) -> anyhow::Result<()> {
+    sextant_io::write_rosbag2(dir, &out.recording, &sextant_io::BagFrames::default())
+        .with_context(|| format!("writing the bag in {}", dir.display()))
 }
 
 fn meta_json(
@@ -359,7 +284,7 @@ fn meta_json(
         "path_start": first.map(|p| json!({ "x": p.x, "y": p.y })),
         "driven_path": "path_centerline.csv",
         "bag": "bag",
-        "storage": "sextant-sim-csv/1 (bag/README.md); rosbag2 MCAP later",
+        "storage": "rosbag2 metadata v8, MCAP (zstd chunks), CDR",
         "duration_s": s.duration_s,
         "stop": stop,
         "topics": {

@@ -1,0 +1,722 @@
+//! Sextant's own YAML config (`sextant localize --config FILE`): every
+//! [`LocalizerConfig`] parameter, the recording's topics and frames
+//! ([`SourceConfig`]) and the initial spread, with units in the key names.
+//!
+//! Every key is optional; a missing key keeps the library's default, so an empty file is
+//! the default config. Unknown keys are an error that names them (serde
+//! `deny_unknown_fields`), at any depth. `docs/config.yaml` lists every key with its
+//! default and meaning; a test keeps that file equal to the defaults.
+
+use serde::Deserialize;
+use sextant::cluster::BinSize;
+use sextant::filter::{FilterConfig, KldConfig};
+use sextant::health::HealthConfig;
+use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig};
+use sextant::models::{MotionModel, NoiseScaling, OdomDeltaParams, VelocityParams};
+use sextant::raycast::Backend;
+use sextant::Pose2;
+use sextant_io::SourceConfig;
+use std::path::Path;
+
+/// The whole file.
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConfigFile {
+    /// Particle filter.
+    pub filter: FilterSection,
+    /// Motion model.
+    pub motion: MotionSection,
+    /// Beam sensor model.
+    pub beam_model: BeamSection,
+    /// Ray casting.
+    pub ray_casting: RayCastSection,
+    /// LiDAR mounting override; by default the recording's.
+    pub base_from_laser: Option<PoseSection>,
+    /// Odometry timing.
+    pub odometry: OdometrySection,
+    /// Adaptive particle count in tracking.
+    pub kld: KldSection,
+    /// Augmented MCL.
+    pub recovery: RecoverySection,
+    /// Reported estimate from the heaviest cluster.
+    pub clustering: ClusteringSection,
+    /// Global localization.
+    pub global: GlobalSection,
+    /// Health thresholds.
+    pub health: HealthSection,
+    /// Topics and frames of the recording.
+    pub source: SourceSection,
+    /// Initial spread when started from a pose.
+    pub init_sigma: SigmaSection,
+}
+
+/// `filter:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterSection {
+    /// Particles (tracking). Default 1000.
+    pub particles: usize,
+    /// Beams per scan, evenly by index. Default 61.
+    pub beams: usize,
+    /// Resample when ESS < this × N. Default 0.5.
+    pub resample_ess_fraction: f64,
+    /// Exponent on the scan likelihood. Default 0.25.
+    pub squash: f64,
+}
+
+impl Default for FilterSection {
+    fn default() -> Self {
+        let f = FilterConfig::default();
+        Self {
+            particles: f.particles,
+            beams: f.beams,
+            resample_ess_fraction: f.resample_ess_fraction,
+            squash: f.squash,
+        }
+    }
+}
+
+/// Motion model names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionKind {
+    /// The seed's velocity model.
+    Velocity,
+    /// The odometry-delta model.
+    OdomDelta,
+}
+
+/// Noise scaling names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScalingKind {
+    /// Densities (per √s).
+    PerSecond,
+    /// Per odometry message (the report's).
+    PerMessage,
+}
+
+/// `motion:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotionSection {
+    /// `velocity` (default) or `odom_delta`.
+    pub model: MotionKind,
+    /// Velocity model parameters.
+    pub velocity: VelocitySection,
+    /// Odometry-delta model parameters.
+    pub odom_delta: OdomDeltaSection,
+}
+
+impl Default for MotionSection {
+    fn default() -> Self {
+        Self {
+            model: match MotionModel::default() {
+                MotionModel::Velocity(_) => MotionKind::Velocity,
+                MotionModel::OdomDelta(_) => MotionKind::OdomDelta,
+            },
+            velocity: VelocitySection::default(),
+            odom_delta: OdomDeltaSection::default(),
+        }
+    }
+}
+
+/// `motion.velocity:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VelocitySection {
+    /// σ_v, m/s (per √s with `per_second`). Default 0.05.
+    pub sigma_v_mps: f64,
+    /// Extra σ_v as a fraction of |v|. Default 0.05.
+    pub sigma_v_frac: f64,
+    /// σ_θ, rad (per √s with `per_second`). Default 0.02.
+    pub sigma_theta_rad: f64,
+    /// Extra σ_θ as a fraction of |θ̇| (rad/s). Default 0.05.
+    pub sigma_theta_frac: f64,
+    /// `per_second` (default) or `per_message`.
+    pub scaling: ScalingKind,
+    /// Move along the mid heading. Default true.
+    pub mid_heading: bool,
+}
+
+impl Default for VelocitySection {
+    fn default() -> Self {
+        let v = VelocityParams::default();
+        Self {
+            sigma_v_mps: v.sigma_v_mps,
+            sigma_v_frac: v.sigma_v_frac,
+            sigma_theta_rad: v.sigma_theta_rad,
+            sigma_theta_frac: v.sigma_theta_frac,
+            scaling: match v.scaling {
+                NoiseScaling::PerSecond => ScalingKind::PerSecond,
+                NoiseScaling::PerMessage => ScalingKind::PerMessage,
+            },
+            mid_heading: v.mid_heading,
+        }
+    }
+}
+
+/// `motion.odom_delta:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OdomDeltaSection {
+    /// Translation σ per metre travelled (m/m). Default 0.05.
+    pub trans_per_m: f64,
+    /// Translation σ per radian turned (m/rad). Default 0.01.
+    pub trans_per_rad: f64,
+    /// Rotation σ per radian turned (rad/rad). Default 0.05.
+    pub rot_per_rad: f64,
+    /// Rotation σ per metre travelled (rad/m). Default 0.02.
+    pub rot_per_m: f64,
+}
+
+impl Default for OdomDeltaSection {
+    fn default() -> Self {
+        let o = OdomDeltaParams::default();
+        Self {
+            trans_per_m: o.trans_per_m,
+            trans_per_rad: o.trans_per_rad,
+            rot_per_rad: o.rot_per_rad,
+            rot_per_m: o.rot_per_m,
+        }
+    }
+}
+
+/// `beam_model:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BeamSection {
+    /// σ_hit in metres; `null` uses `sigma_hit_cells`. Default 0.2.
+    pub sigma_hit_m: Option<f64>,
+    /// σ_hit in sensor-table cells (when `sigma_hit_m` is null). Default 8.
+    pub sigma_hit_cells: f64,
+    /// α_hit. Default 0.74.
+    pub alpha_hit: f64,
+    /// α_short. Default 0.07.
+    pub alpha_short: f64,
+    /// α_max. Default 0.07.
+    pub alpha_max: f64,
+    /// α_rand. Default 0.12.
+    pub alpha_rand: f64,
+}
+
+impl Default for BeamSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        Self {
+            sigma_hit_m: d.sigma_hit_m,
+            sigma_hit_cells: d.beam.sigma_hit_cells,
+            alpha_hit: d.beam.alpha_hit,
+            alpha_short: d.beam.alpha_short,
+            alpha_max: d.beam.alpha_max,
+            alpha_rand: d.beam.alpha_rand,
+        }
+    }
+}
+
+/// `ray_casting:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RayCastSection {
+    /// `march_exact` (default), `exact` or `ray_marching`.
+    pub backend: String,
+    /// Model max range, m. Default 10.
+    pub max_range_m: f64,
+    /// Unknown cells stop rays. Default false.
+    pub unknown_blocks: bool,
+    /// Sensor-table cell, m; `null` = one map cell (default).
+    pub table_cell_m: Option<f64>,
+}
+
+impl Default for RayCastSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        Self {
+            backend: d.backend.name().to_string(),
+            max_range_m: d.max_range_m,
+            unknown_blocks: d.unknown_blocks,
+            table_cell_m: d.table_cell_m,
+        }
+    }
+}
+
+/// A planar pose.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSection {
+    /// x, m.
+    pub x_m: f64,
+    /// y, m.
+    pub y_m: f64,
+    /// yaw, rad.
+    pub yaw_rad: f64,
+}
+
+/// `odometry:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OdometrySection {
+    /// Longest extrapolation past the last odometry, s. Default 0.1.
+    pub max_extrapolation_s: f64,
+    /// Most scans waiting for odometry. Default 400.
+    pub max_pending_scans: usize,
+}
+
+impl Default for OdometrySection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        Self {
+            max_extrapolation_s: d.max_extrapolation_s,
+            max_pending_scans: d.max_pending_scans,
+        }
+    }
+}
+
+/// KLD settings (`kld:` and `global.kld:`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KldSection {
+    /// Adaptive count in tracking. Default false (fixed `filter.particles`); ignored
+    /// under `global:`.
+    pub enabled: bool,
+    /// Fewest particles. Default 500.
+    pub min_particles: usize,
+    /// Most particles. Default 5000.
+    pub max_particles: usize,
+    /// ε, K-L bound. Default 0.05.
+    pub epsilon: f64,
+    /// 1 − δ. Default 0.99.
+    pub quantile_p: f64,
+    /// Histogram bin in x and y, m. Default 0.5.
+    pub bin_xy_m: f64,
+    /// Histogram bin in heading, degrees. Default 10.
+    pub bin_theta_deg: f64,
+}
+
+impl KldSection {
+    fn from_core(k: KldConfig, enabled: bool) -> Self {
+        Self {
+            enabled,
+            min_particles: k.min_particles,
+            max_particles: k.max_particles,
+            epsilon: k.epsilon,
+            quantile_p: k.quantile_p,
+            bin_xy_m: k.bins.xy_m,
+            bin_theta_deg: k.bins.theta_rad.to_degrees(),
+        }
+    }
+
+    fn to_core(&self) -> KldConfig {
+        KldConfig {
+            min_particles: self.min_particles,
+            max_particles: self.max_particles,
+            epsilon: self.epsilon,
+            quantile_p: self.quantile_p,
+            bins: BinSize {
+                xy_m: self.bin_xy_m,
+                theta_rad: self.bin_theta_deg.to_radians(),
+            },
+        }
+    }
+}
+
+impl Default for KldSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        Self::from_core(d.kld.unwrap_or_default(), d.kld.is_some())
+    }
+}
+
+/// `recovery:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoverySection {
+    /// Augmented-MCL injection. Default true.
+    pub enabled: bool,
+    /// α_slow. Default 0.001.
+    pub alpha_slow: f64,
+    /// α_fast. Default 0.1.
+    pub alpha_fast: f64,
+    /// Cap on the injected fraction per resampling. Default 0.25.
+    pub max_inject_fraction: f64,
+}
+
+impl Default for RecoverySection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        let r = d.recovery.unwrap_or_default();
+        Self {
+            enabled: d.recovery.is_some(),
+            alpha_slow: r.alpha_slow,
+            alpha_fast: r.alpha_fast,
+            max_inject_fraction: r.max_inject_fraction,
+        }
+    }
+}
+
+/// `clustering:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClusteringSection {
+    /// Report the heaviest cluster. Default true.
+    pub enabled: bool,
+    /// Bin in x and y, m. Default 0.5.
+    pub xy_m: f64,
+    /// Bin in heading, degrees. Default 10.
+    pub theta_deg: f64,
+}
+
+impl Default for ClusteringSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default();
+        let b = d.clustering.unwrap_or_default();
+        Self {
+            enabled: d.clustering.is_some(),
+            xy_m: b.xy_m,
+            theta_deg: b.theta_rad.to_degrees(),
+        }
+    }
+}
+
+/// `global:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GlobalSection {
+    /// Particles at a global (re-)initialisation. Default 20000.
+    pub particles: usize,
+    /// KLD while global (`enabled` is ignored).
+    pub kld: KldSection,
+    /// Re-initialise globally after `lost` this long, s; `null` never. Default 0.5.
+    pub reinit_after_lost_s: Option<f64>,
+}
+
+impl Default for GlobalSection {
+    fn default() -> Self {
+        let g = GlobalConfig::default();
+        Self {
+            particles: g.particles,
+            kld: KldSection::from_core(g.kld, true),
+            reinit_after_lost_s: g.reinit_after_lost_s,
+        }
+    }
+}
+
+/// `health:` (see `sextant::health::HealthConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HealthSection {
+    /// A beam is explained within this, m. Default 0.3.
+    pub explain_tolerance_m: f64,
+    /// Explained-fraction ramp low end. Default 0.4.
+    pub fraction_low: f64,
+    /// Explained-fraction ramp high end. Default 0.75.
+    pub fraction_high: f64,
+    /// Position spread ramp low end, m. Default 0.15.
+    pub spread_low_m: f64,
+    /// Position spread ramp high end, m. Default 0.6.
+    pub spread_high_m: f64,
+    /// Heading spread ramp low end, rad. Default 0.05.
+    pub spread_low_rad: f64,
+    /// Heading spread ramp high end, rad. Default 0.3.
+    pub spread_high_rad: f64,
+    /// Cluster-weight ramp low end. Default 0.4.
+    pub cluster_low: f64,
+    /// Cluster-weight ramp high end. Default 0.8.
+    pub cluster_high: f64,
+    /// `converged` at or above this score. Default 0.5.
+    pub converged_score: f64,
+    /// `lost` below this smoothed explained fraction. Default 0.45.
+    pub lost_fraction: f64,
+    /// EMA weight of the newest scan. Default 0.3.
+    pub smoothing: f64,
+}
+
+impl Default for HealthSection {
+    fn default() -> Self {
+        let h = HealthConfig::default();
+        Self {
+            explain_tolerance_m: h.explain_tolerance_m,
+            fraction_low: h.fraction_low,
+            fraction_high: h.fraction_high,
+            spread_low_m: h.spread_low_m,
+            spread_high_m: h.spread_high_m,
+            spread_low_rad: h.spread_low_rad,
+            spread_high_rad: h.spread_high_rad,
+            cluster_low: h.cluster_low,
+            cluster_high: h.cluster_high,
+            converged_score: h.converged_score,
+            lost_fraction: h.lost_fraction,
+            smoothing: h.smoothing,
+        }
+    }
+}
+
+/// `source:` (see [`SourceConfig`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SourceSection {
+    /// Default `/scan`.
+    pub scan_topic: String,
+    /// Default `/odom`.
+    pub odom_topic: String,
+    /// Default `/tf`.
+    pub tf_topic: String,
+    /// Default `/tf_static`.
+    pub tf_static_topic: String,
+    /// Default `/imu`.
+    pub imu_topic: String,
+    /// Default `/initialpose`.
+    pub initial_pose_topic: String,
+    /// Default `base_link`.
+    pub base_frame: String,
+    /// Default `null`: the first scan's frame_id (`laser` when empty).
+    pub laser_frame: Option<String>,
+    /// Default `odom`.
+    pub odom_frame: String,
+    /// Default `map`.
+    pub map_frame: String,
+    /// Odometry yaw rate from the IMU. Default false.
+    pub yaw_rate_from_imu: bool,
+    /// Merge window, s. Default 1.0.
+    pub reorder_window_s: f64,
+    /// CARMEN synthetic stamp period, s. Default 1.0.
+    pub carmen_period_s: f64,
+}
+
+impl Default for SourceSection {
+    fn default() -> Self {
+        let s = SourceConfig::default();
+        Self {
+            scan_topic: s.scan_topic,
+            odom_topic: s.odom_topic,
+            tf_topic: s.tf_topic,
+            tf_static_topic: s.tf_static_topic,
+            imu_topic: s.imu_topic,
+            initial_pose_topic: s.initial_pose_topic,
+            base_frame: s.base_frame,
+            laser_frame: s.laser_frame,
+            odom_frame: s.odom_frame,
+            map_frame: s.map_frame,
+            yaw_rate_from_imu: s.yaw_rate_from_imu,
+            reorder_window_s: s.reorder_window_s,
+            carmen_period_s: s.carmen_period_s,
+        }
+    }
+}
+
+/// `init_sigma:` standard deviations of the initial Gaussian.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SigmaSection {
+    /// x, m. Default 0.1.
+    pub x_m: f64,
+    /// y, m. Default 0.1.
+    pub y_m: f64,
+    /// yaw, rad. Default 0.05.
+    pub yaw_rad: f64,
+}
+
+impl Default for SigmaSection {
+    fn default() -> Self {
+        Self {
+            x_m: 0.1,
+            y_m: 0.1,
+            yaw_rad: 0.05,
+        }
+    }
+}
+
+/// A checked config.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// The localizer's settings (`base_from_laser` from the file or identity).
+    pub localizer: LocalizerConfig,
+    /// Whether the file set the mounting (else the recording's is used).
+    pub base_from_laser_set: bool,
+    /// Topics and frames.
+    pub source: SourceConfig,
+    /// Initial spread (x m, y m, yaw rad).
+    pub init_sigma: [f64; 3],
+}
+
+impl ConfigFile {
+    /// Parses YAML text (an empty text is the default config).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        if text.trim().is_empty() {
+            return Ok(Self::default());
+        }
+        serde_saphyr::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Reads a file.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("reading config {}: {e}", path.display()))?;
+        Self::parse(&text).map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))
+    }
+
+    /// The library types.
+    pub fn settings(&self) -> anyhow::Result<Settings> {
+        let backend = Backend::from_name(&self.ray_casting.backend).ok_or_else(|| {
+            let names: Vec<&str> = Backend::ALL.iter().map(|b| b.name()).collect();
+            anyhow::anyhow!(
+                "config ray_casting.backend: unknown backend `{}` (expected one of: {})",
+                self.ray_casting.backend,
+                names.join(", ")
+            )
+        })?;
+        let v = &self.motion.velocity;
+        let o = &self.motion.odom_delta;
+        let motion = match self.motion.model {
+            MotionKind::Velocity => MotionModel::Velocity(VelocityParams {
+                sigma_v_mps: v.sigma_v_mps,
+                sigma_v_frac: v.sigma_v_frac,
+                sigma_theta_rad: v.sigma_theta_rad,
+                sigma_theta_frac: v.sigma_theta_frac,
+                scaling: match v.scaling {
+                    ScalingKind::PerSecond => NoiseScaling::PerSecond,
+                    ScalingKind::PerMessage => NoiseScaling::PerMessage,
+                },
+                mid_heading: v.mid_heading,
+            }),
+            MotionKind::OdomDelta => MotionModel::OdomDelta(OdomDeltaParams {
+                trans_per_m: o.trans_per_m,
+                trans_per_rad: o.trans_per_rad,
+                rot_per_rad: o.rot_per_rad,
+                rot_per_m: o.rot_per_m,
+            }),
+        };
+        let b = &self.beam_model;
+        let h = &self.health;
+        let localizer = LocalizerConfig {
+            filter: FilterConfig {
+                particles: self.filter.particles,
+                beams: self.filter.beams,
+                resample_ess_fraction: self.filter.resample_ess_fraction,
+                squash: self.filter.squash,
+            },
+            motion,
+            beam: sextant::models::BeamModelParams {
+                sigma_hit_cells: b.sigma_hit_cells,
+                alpha_hit: b.alpha_hit,
+                alpha_short: b.alpha_short,
+                alpha_max: b.alpha_max,
+                alpha_rand: b.alpha_rand,
+            },
+            sigma_hit_m: b.sigma_hit_m,
+            backend,
+            max_range_m: self.ray_casting.max_range_m,
+            unknown_blocks: self.ray_casting.unknown_blocks,
+            table_cell_m: self.ray_casting.table_cell_m,
+            base_from_laser: self
+                .base_from_laser
+                .map_or(Pose2::IDENTITY, |p| Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
+            max_extrapolation_s: self.odometry.max_extrapolation_s,
+            max_pending_scans: self.odometry.max_pending_scans,
+            kld: self.kld.enabled.then(|| self.kld.to_core()),
+            recovery: self.recovery.enabled.then_some(RecoveryConfig {
+                alpha_slow: self.recovery.alpha_slow,
+                alpha_fast: self.recovery.alpha_fast,
+                max_inject_fraction: self.recovery.max_inject_fraction,
+            }),
+            clustering: self.clustering.enabled.then_some(BinSize {
+                xy_m: self.clustering.xy_m,
+                theta_rad: self.clustering.theta_deg.to_radians(),
+            }),
+            global: GlobalConfig {
+                particles: self.global.particles,
+                kld: self.global.kld.to_core(),
+                reinit_after_lost_s: self.global.reinit_after_lost_s,
+            },
+            health: HealthConfig {
+                explain_tolerance_m: h.explain_tolerance_m,
+                fraction_low: h.fraction_low,
+                fraction_high: h.fraction_high,
+                spread_low_m: h.spread_low_m,
+                spread_high_m: h.spread_high_m,
+                spread_low_rad: h.spread_low_rad,
+                spread_high_rad: h.spread_high_rad,
+                cluster_low: h.cluster_low,
+                cluster_high: h.cluster_high,
+                converged_score: h.converged_score,
+                lost_fraction: h.lost_fraction,
+                smoothing: h.smoothing,
+            },
+        };
+        let s = &self.source;
+        Ok(Settings {
+            localizer,
+            base_from_laser_set: self.base_from_laser.is_some(),
+            source: SourceConfig {
+                scan_topic: s.scan_topic.clone(),
+                odom_topic: s.odom_topic.clone(),
+                tf_topic: s.tf_topic.clone(),
+                tf_static_topic: s.tf_static_topic.clone(),
+                imu_topic: s.imu_topic.clone(),
+                initial_pose_topic: s.initial_pose_topic.clone(),
+                base_frame: s.base_frame.clone(),
+                laser_frame: s.laser_frame.clone(),
+                odom_frame: s.odom_frame.clone(),
+                map_frame: s.map_frame.clone(),
+                yaw_rate_from_imu: s.yaw_rate_from_imu,
+                reorder_window_s: s.reorder_window_s,
+                carmen_period_s: s.carmen_period_s,
+            },
+            init_sigma: [
+                self.init_sigma.x_m,
+                self.init_sigma.y_m,
+                self.init_sigma.yaw_rad,
+            ],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_is_the_default() {
+        let s = ConfigFile::parse("").unwrap().settings().unwrap();
+        assert_eq!(s.localizer, LocalizerConfig::default());
+        assert_eq!(s.source, SourceConfig::default());
+    }
+
+    #[test]
+    fn documented_file_is_the_default() {
+        let text = include_str!("../../../docs/config.yaml");
+        let s = ConfigFile::parse(text).unwrap().settings().unwrap();
+        assert_eq!(s.localizer, LocalizerConfig::default());
+        assert_eq!(s.source, SourceConfig::default());
+        assert_eq!(s.init_sigma, [0.1, 0.1, 0.05]);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let check = |text: &str, key: &str| {
+            let e = ConfigFile::parse(text).unwrap_err();
+            assert!(e.contains(key), "{text:?}: {e}");
+        };
+        check("partcles: 10\n", "partcles");
+        check("filter:\n  partcles: 10\n", "partcles");
+        check("motion:\n  velocity:\n    sigma: 1\n", "sigma");
+    }
+
+    #[test]
+    fn sections_override_defaults() {
+        let s = ConfigFile::parse(
+            "filter:\n  particles: 2000\nmotion:\n  model: odom_delta\nrecovery:\n  enabled: false\n\
+             base_from_laser: {x_m: 0.27, y_m: 0, yaw_rad: 0}\nsource:\n  scan_topic: /front/scan\n",
+        )
+        .unwrap()
+        .settings()
+        .unwrap();
+        assert_eq!(s.localizer.filter.particles, 2000);
+        assert!(matches!(s.localizer.motion, MotionModel::OdomDelta(_)));
+        assert!(s.localizer.recovery.is_none());
+        assert!(s.base_from_laser_set);
+        assert_eq!(s.localizer.base_from_laser.x, 0.27);
+        assert_eq!(s.source.scan_topic, "/front/scan");
+        assert_eq!(s.localizer.filter.beams, 61);
+    }
+}

@@ -1,0 +1,111 @@
+# Sextant localizer config (`sextant localize --config FILE`): every key with its default.
+# Every key is optional (a missing key keeps its default; an empty file is this file);
+# unknown keys are an error that names them. Units are in the key names: m, rad, s, deg.
+# A test (crates/sextant-cli/src/config.rs) keeps this file equal to the defaults.
+
+filter:
+  particles: 1000              # particles while tracking
+  beams: 61                    # beams used per scan, selected evenly by index
+  resample_ess_fraction: 0.5   # resample when the effective sample size < this x N
+  squash: 0.25                 # exponent on the scan likelihood (the seed's fourth root)
+
+motion:
+  model: velocity              # velocity (the seed's eq. 2, twist-driven) | odom_delta (pose deltas)
+  velocity:
+    sigma_v_mps: 0.05          # speed noise, m/s per sqrt(s) (per message with per_message)
+    sigma_v_frac: 0.05         # extra speed noise, fraction of |v|
+    sigma_theta_rad: 0.02      # heading noise, rad per sqrt(s)
+    sigma_theta_frac: 0.05     # extra heading noise, fraction of |yaw rate|
+    scaling: per_second        # per_second (densities) | per_message (the seed report's)
+    mid_heading: true          # move along the step's mid heading (false: eq. 2 literally)
+  odom_delta:
+    trans_per_m: 0.05          # translation sigma per metre travelled, m/m
+    trans_per_rad: 0.01        # translation sigma per radian turned, m/rad
+    rot_per_rad: 0.05          # rotation sigma per radian turned, rad/rad
+    rot_per_m: 0.02            # rotation sigma per metre travelled, rad/m
+
+beam_model:
+  sigma_hit_m: 0.2             # sigma_hit, m (null: use sigma_hit_cells)
+  sigma_hit_cells: 8.0         # sigma_hit in sensor-table cells, when sigma_hit_m is null
+  alpha_hit: 0.74
+  alpha_short: 0.07
+  alpha_max: 0.07
+  alpha_rand: 0.12
+
+ray_casting:
+  backend: march_exact         # march_exact (exact, fast) | exact | ray_marching
+  max_range_m: 10.0            # model max range, m; longer beams count as max range
+  unknown_blocks: false        # unknown map cells stop rays
+  table_cell_m: null           # sensor-table cell, m (null: one map cell)
+
+# base_from_laser: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}   # override the recording's mounting (default: from /tf_static)
+
+odometry:
+  max_extrapolation_s: 0.1     # longest extrapolation past the last odometry message, s
+  max_pending_scans: 400       # most scans that wait for odometry
+
+kld:                           # adaptive particle count while tracking
+  enabled: false
+  min_particles: 500
+  max_particles: 5000
+  epsilon: 0.05                # K-L divergence bound
+  quantile_p: 0.99             # 1 - delta
+  bin_xy_m: 0.5
+  bin_theta_deg: 10.0
+
+recovery:                      # augmented MCL (random injection from the free space)
+  enabled: true
+  alpha_slow: 0.001
+  alpha_fast: 0.1
+  max_inject_fraction: 0.25
+
+clustering:                    # report the heaviest cluster's mean and covariance
+  enabled: true
+  xy_m: 0.5
+  theta_deg: 10.0
+
+global:                        # global localization (--global) and re-initialisation
+  particles: 20000
+  kld:
+    enabled: true              # ignored here: global localization always uses KLD
+    min_particles: 500
+    max_particles: 20000
+    epsilon: 0.05
+    quantile_p: 0.99
+    bin_xy_m: 0.5
+    bin_theta_deg: 10.0
+  reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
+
+health:
+  explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m
+  fraction_low: 0.4
+  fraction_high: 0.75
+  spread_low_m: 0.15
+  spread_high_m: 0.6
+  spread_low_rad: 0.05
+  spread_high_rad: 0.3
+  cluster_low: 0.4
+  cluster_high: 0.8
+  converged_score: 0.5
+  lost_fraction: 0.45
+  smoothing: 0.3
+
+source:                        # topics and frames of the recording
+  scan_topic: /scan
+  odom_topic: /odom
+  tf_topic: /tf
+  tf_static_topic: /tf_static
+  imu_topic: /imu
+  initial_pose_topic: /initialpose
+  base_frame: base_link
+  laser_frame: null            # null: the first scan's frame_id (laser when empty)
+  odom_frame: odom
+  map_frame: map
+  yaw_rate_from_imu: false     # replace the odometry yaw rate with the IMU's angular_velocity.z
+  reorder_window_s: 1.0        # topics are merged by stamp within this window, s
+  carmen_period_s: 1.0         # CARMEN logs with broken stamps: t = index x this, s
+
+init_sigma:                    # initial spread around --init / --init-file (--init-sigma overrides)
+  x_m: 0.1
+  y_m: 0.1
+  yaw_rad: 0.05
