@@ -31,6 +31,18 @@ fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+fn bag_events(
+    dir: &Path,
+) -> (
+    sextant::Recording,
+    sextant_io::ReadStats,
+    Option<sextant_io::RecordingError>,
+) {
+    sextant_io::RecordingReader::open(&dir.join("bag"), &Default::default())
+        .unwrap()
+        .read_all()
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&read(path)).unwrap()
 }
@@ -68,26 +80,28 @@ fn check_sequence(dir: &Path, scans: usize, odom: usize, beams: usize) -> serde_
     assert!((first[1] - init["x"].as_f64().unwrap()).abs() < 1e-9);
     assert!((first[2] - init["y"].as_f64().unwrap()).abs() < 1e-9);
 
-    let scans_csv = read(&dir.join("bag/scans.csv"));
-    let scan_rows = data_lines(&scans_csv);
-    assert_eq!(scan_rows.len(), scans);
-    for (row, t) in scan_rows.iter().zip(&truth_stamps) {
-        let fields: Vec<&str> = row.split(',').collect();
-        assert_eq!(fields.len(), 5 + beams);
-        let stamp_ns: i64 = fields[0].parse().unwrap();
-        assert!((stamp_ns as f64 * 1e-9 - t).abs() < 1e-9);
-        for f in &fields[5..] {
-            let r: f32 = f.parse().unwrap();
-            assert!((0.0..=30.0).contains(&r));
-        }
+    // The bag: rosbag2 MCAP, read back with Sextant's reader (tests/recordings_cli.rs
+    // reads it with the Python readers too).
+    assert!(dir.join("bag/metadata.yaml").is_file() && dir.join("bag/bag.mcap").is_file());
+    let (rec, stats, fault) = bag_events(dir);
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(stats.scans as usize, scans);
+    assert_eq!(stats.odometry as usize, odom);
+    let scan_stamps: Vec<f64> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            sextant::Event::Scan(s) => {
+                assert_eq!(s.ranges_m.len(), beams);
+                assert!(s.ranges_m.iter().all(|r| (0.0..=30.0).contains(r)));
+                Some(s.stamp.as_secs_f64())
+            }
+            _ => None,
+        })
+        .collect();
+    for (a, b) in scan_stamps.iter().zip(&truth_stamps) {
+        assert!((a - b).abs() < 1e-9);
     }
-    let odom_csv = read(&dir.join("bag/odom.csv"));
-    let odom_rows = data_lines(&odom_csv);
-    assert_eq!(odom_rows.len(), odom);
-    assert!(odom_rows.iter().all(|r| r.split(',').count() == 6));
-    assert!(dir.join("bag/README.md").exists());
-    let bag_meta = json(&dir.join("bag/metadata.json"));
-    assert_eq!(bag_meta["topics"]["/scan"]["count"], scans);
 
     let meta = json(&dir.join("meta.json"));
     assert_eq!(meta["topics"]["/scan"]["count"], scans);
@@ -162,14 +176,10 @@ fn generated_track_map_and_simulation() {
         "--out",
         s(&again),
     ]);
-    for f in [
-        "truth.tum",
-        "bag/scans.csv",
-        "bag/odom.csv",
-        "initial_pose.json",
-    ] {
+    for f in ["truth.tum", "bag/metadata.yaml", "initial_pose.json"] {
         assert_eq!(read(&sim.join(f)), read(&again.join(f)), "{f}");
     }
+    assert_eq!(bag_events(&sim).0, bag_events(&again).0);
 }
 
 #[test]
@@ -236,7 +246,7 @@ fn laser_offset_is_recorded() {
     let meta = check_sequence(&sim, 40, 50, 1080);
     assert_eq!(meta["base_to_laser"]["x"], 0.27);
     assert_eq!(meta["speed_profile"]["v_max"], 4.0);
-    assert_eq!(json(&sim.join("bag/metadata.json"))["tf_static"]["x"], 0.27);
+    assert_eq!(bag_events(&sim).0.base_from_laser.x, 0.27);
 }
 
 fn shared_maps() -> PathBuf {

@@ -475,7 +475,9 @@ fn chain(edges: &[Edge], base: &str, laser: &str) -> Option<(Pose2, Vec<String>,
     while let Some(node) = queue.pop_front() {
         let (base_from_node, path, flip) = seen[&node].clone();
         for e in edges {
-            let p = e.transform.to_pose2()?;
+            let Some(p) = e.transform.to_pose2() else {
+                continue;
+            };
             let (next, step) = if e.parent == node {
                 (&e.child, p)
             } else if e.child == node {
@@ -819,9 +821,9 @@ impl RecordingReader {
                             .collect::<Vec<_>>()
                             .join(", ")
                     };
-                    for (name, role, what) in [
-                        (&config.scan_topic, Role::Scan, "scan"),
-                        (&config.odom_topic, Role::Odom, "odometry"),
+                    for (name, what) in [
+                        (&config.scan_topic, "scan"),
+                        (&config.odom_topic, "odometry"),
                     ] {
                         if !topics.iter().any(|(t, _)| t == name) {
                             return Err(RecordingError::MissingTopic {
@@ -831,7 +833,6 @@ impl RecordingReader {
                                 available: listing(),
                             });
                         }
-                        let _ = role;
                     }
                     for (t, ty) in &topics {
                         if let Some((_, role)) = roles.iter().find(|(n, _)| n == t)
