@@ -1,6 +1,7 @@
 //! `sextant`: the command line of the Sextant localizer.
 
 mod cmd;
+mod config;
 mod pipeline;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +28,10 @@ enum Command {
     Simulate(cmd::simulate::SimulateArgs),
     /// Repeated simulated runs: global localization, kidnap recovery, wheel slip.
     Experiment(cmd::experiment::ExperimentArgs),
+    /// Localize a recording (rosbag2, MCAP, ROS 1 bag, CARMEN log) on a map.
+    Localize(cmd::localize::LocalizeArgs),
+    /// Score an estimated trajectory against a truth trajectory (TUM files).
+    Eval(cmd::eval::EvalArgs),
 }
 
 #[derive(Subcommand)]
@@ -52,6 +57,8 @@ fn main() -> std::process::ExitCode {
         Command::Model(ModelCommand::Table(a)) => cmd::model_table::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Experiment(a) => cmd::experiment::run(a),
+        Command::Localize(a) => cmd::localize::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
