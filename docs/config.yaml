@@ -65,11 +65,11 @@ clustering:                    # report the heaviest cluster's mean and covarian
   theta_deg: 10.0
 
 global:                        # global localization (--global) and re-initialisation
-  particles: 20000
+  particles: 60000
   kld:
     enabled: true              # ignored here: global localization always uses KLD
     min_particles: 500
-    max_particles: 20000
+    max_particles: 60000
     epsilon: 0.05
     quantile_p: 0.99
     bin_xy_m: 0.5

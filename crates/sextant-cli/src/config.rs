@@ -383,7 +383,7 @@ impl Default for ClusteringSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GlobalSection {
-    /// Particles at a global (re-)initialisation. Default 20000.
+    /// Particles at a global (re-)initialisation. Default 60000.
     pub particles: usize,
     /// KLD while global (`enabled` is ignored).
     pub kld: KldSection,
