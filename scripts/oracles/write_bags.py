@@ -24,7 +24,6 @@ def main():
         compression = sys.argv[sys.argv.index("--compression") + 1]
     out.mkdir(parents=True, exist_ok=True)
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    ts1 = get_typestore(Stores.ROS1_NOETIC)
     with AnyReader([src], default_typestore=ts) as r:
         start = r.start_time
         w1 = Writer1(out / "slice.bag")
@@ -37,8 +36,9 @@ def main():
                 if t_ns - start >= seconds * 1e9:
                     continue
                 if conn.topic not in c1:
-                    ros1_type = conn.msgtype.replace("/msg/", "/")
-                    c1[conn.topic] = w1.add_connection(conn.topic, ros1_type, typestore=ts1)
+                    # The ROS 1 writer names the type the ROS 1 way (pkg/Type) and writes
+                    # a ROS 1 definition; cdr_to_ros1 adds the Header's seq.
+                    c1[conn.topic] = w1.add_connection(conn.topic, conn.msgtype, typestore=ts)
                     c2[conn.topic] = w2.add_connection(conn.topic, conn.msgtype, typestore=ts)
                 w1.write(c1[conn.topic], t_ns, ts.cdr_to_ros1(raw, conn.msgtype))
                 w2.write(c2[conn.topic], t_ns, raw)

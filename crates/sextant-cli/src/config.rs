@@ -8,13 +8,13 @@
 //! default and meaning; a test keeps that file equal to the defaults.
 
 use serde::Deserialize;
+use sextant::Pose2;
 use sextant::cluster::BinSize;
 use sextant::filter::{FilterConfig, KldConfig};
 use sextant::health::HealthConfig;
 use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig};
 use sextant::models::{MotionModel, NoiseScaling, OdomDeltaParams, VelocityParams};
 use sextant::raycast::Backend;
-use sextant::Pose2;
 use sextant_io::SourceConfig;
 use std::path::Path;
 

@@ -100,7 +100,9 @@ fn open_lines(path: &Path, gzip: bool) -> Result<Lines, RecordingError> {
     } else {
         Box::new(file)
     };
-    Ok(Box::new(BufReader::with_capacity(1 << 16, read).split(b'\n')))
+    Ok(Box::new(
+        BufReader::with_capacity(1 << 16, read).split(b'\n'),
+    ))
 }
 
 /// A parsed laser line.
@@ -370,7 +372,9 @@ impl CarmenReader {
         let odom = match (self.corrected, self.previous) {
             (false, _) | (true, None) => l.pose,
             (true, Some((p_prev, o_prev, _))) => {
-                let u = self.last_odom.map_or(Pose2::IDENTITY, |q| p_prev.between(q));
+                let u = self
+                    .last_odom
+                    .map_or(Pose2::IDENTITY, |q| p_prev.between(q));
                 o_prev.compose(u)
             }
         };
@@ -390,7 +394,10 @@ impl CarmenReader {
         })));
         if self.corrected {
             stats.references += 1;
-            out.push(SourceEvent::Reference(StampedPose { stamp, pose: l.pose }));
+            out.push(SourceEvent::Reference(StampedPose {
+                stamp,
+                pose: l.pose,
+            }));
         }
         let range_max = l.range_max.unwrap_or(self.range_max);
         out.push(SourceEvent::Sensor(Event::Scan(LaserScan {
@@ -398,7 +405,11 @@ impl CarmenReader {
             angle_min_rad: l.angle_min,
             angle_increment_rad: l.increment,
             range_min_m: 0.01,
-            range_max_m: if range_max > 0.0 { range_max } else { f64::INFINITY },
+            range_max_m: if range_max > 0.0 {
+                range_max
+            } else {
+                f64::INFINITY
+            },
             ranges_m: l.ranges,
         })));
         self.previous = Some((l.pose, odom, stamp));

@@ -327,7 +327,10 @@ mod tests {
         w.u32(u32::MAX);
         let data = w.finish();
         let mut r = Reader::new(&data, Wire::Cdr).unwrap();
-        assert!(matches!(r.f32_seq("ranges"), Err(CdrError::Truncated { .. })));
+        assert!(matches!(
+            r.f32_seq("ranges"),
+            Err(CdrError::Truncated { .. })
+        ));
         let mut r = Reader::new(&data, Wire::Cdr).unwrap();
         assert!(r.string("frame").is_err());
         assert!(Reader::new(&[0, 1], Wire::Cdr).is_err());

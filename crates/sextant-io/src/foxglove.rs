@@ -138,8 +138,11 @@ impl RunMcapWriter {
             child_frame_id: self.frames.laser.clone(),
             transform: Transform3::from_pose2(base_from_laser),
         };
-        self.w
-            .write(self.t.tf_static, u(stamp), &ros_msg::encode_tf_message(&[tf]))
+        self.w.write(
+            self.t.tf_static,
+            u(stamp),
+            &ros_msg::encode_tf_message(&[tf]),
+        )
     }
 
     /// One scan, as read (frame `laser`).

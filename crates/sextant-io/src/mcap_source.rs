@@ -28,7 +28,11 @@ pub fn mcap_files(path: &Path) -> Result<Vec<PathBuf>, RecordingError> {
                 ),
             });
         }
-        let files: Vec<PathBuf> = info.relative_file_paths.iter().map(|f| path.join(f)).collect();
+        let files: Vec<PathBuf> = info
+            .relative_file_paths
+            .iter()
+            .map(|f| path.join(f))
+            .collect();
         if !files.is_empty() {
             return Ok(files);
         }
@@ -71,7 +75,11 @@ pub fn summary_topics(path: &Path) -> Option<Vec<(String, String)>> {
         .channels
         .values()
         .map(|c| {
-            let ty = c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            let ty = c
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default();
             (c.topic.clone(), crate::ros_msg::normalize_type(&ty))
         })
         .collect();

@@ -470,7 +470,10 @@ fn chain(edges: &[Edge], base: &str, laser: &str) -> Option<(Pose2, Vec<String>,
     }
     // Breadth-first from base; each node keeps base_from_node and the flip parity.
     let mut seen: HashMap<String, (Pose2, Vec<String>, bool)> = HashMap::new();
-    seen.insert(base.to_string(), (Pose2::IDENTITY, vec![base.to_string()], false));
+    seen.insert(
+        base.to_string(),
+        (Pose2::IDENTITY, vec![base.to_string()], false),
+    );
     let mut queue = std::collections::VecDeque::from([base.to_string()]);
     while let Some(node) = queue.pop_front() {
         let (base_from_node, path, flip) = seen[&node].clone();
@@ -527,8 +530,7 @@ fn probe_mount(
                         t.header.frame_id.trim_start_matches('/').to_string(),
                         t.child_frame_id.trim_start_matches('/').to_string(),
                     );
-                    if excluded.contains(&parent.as_str()) || excluded.contains(&child.as_str())
-                    {
+                    if excluded.contains(&parent.as_str()) || excluded.contains(&child.as_str()) {
                         continue;
                     }
                     if !edges.iter().any(|e| e.parent == parent && e.child == child) {
@@ -661,8 +663,7 @@ impl BagDecoder {
                     if s.header.frame_id.trim_start_matches('/') != self.laser_frame {
                         stats.scan_frame_mismatch += 1;
                     }
-                    let (mut angle_min, mut inc) =
-                        (s.angle_min as f64, s.angle_increment as f64);
+                    let (mut angle_min, mut inc) = (s.angle_min as f64, s.angle_increment as f64);
                     if self.mirrored {
                         angle_min = -angle_min;
                         inc = -inc;
@@ -723,7 +724,11 @@ impl BagDecoder {
                                 stamp: Stamp(p.header.stamp_ns),
                                 pose,
                             },
-                            sigma: [c[0].max(0.0).sqrt(), c[7].max(0.0).sqrt(), c[35].max(0.0).sqrt()],
+                            sigma: [
+                                c[0].max(0.0).sqrt(),
+                                c[7].max(0.0).sqrt(),
+                                c[35].max(0.0).sqrt(),
+                            ],
                         }));
                     }
                 },

@@ -51,21 +51,22 @@ fn parse_fields(buf: &[u8]) -> Option<HashMap<&str, &[u8]>> {
 }
 
 fn u32_field(fields: &HashMap<&str, &[u8]>, name: &str) -> Option<u32> {
-    Some(u32::from_le_bytes(fields.get(name)?.get(..4)?.try_into().ok()?))
+    Some(u32::from_le_bytes(
+        fields.get(name)?.get(..4)?.try_into().ok()?,
+    ))
 }
 
 fn u64_field(fields: &HashMap<&str, &[u8]>, name: &str) -> Option<u64> {
-    Some(u64::from_le_bytes(fields.get(name)?.get(..8)?.try_into().ok()?))
+    Some(u64::from_le_bytes(
+        fields.get(name)?.get(..8)?.try_into().ok()?,
+    ))
 }
 
 fn str_field<'a>(fields: &HashMap<&str, &'a [u8]>, name: &str) -> Option<&'a str> {
     std::str::from_utf8(fields.get(name)?).ok()
 }
 
-fn connection_of(
-    fields: &HashMap<&str, &[u8]>,
-    data: &[u8],
-) -> Option<(u32, Connection)> {
+fn connection_of(fields: &HashMap<&str, &[u8]>, data: &[u8]) -> Option<(u32, Connection)> {
     let conn = u32_field(fields, "conn")?;
     let topic = str_field(fields, "topic")?;
     let inner = parse_fields(data)?;

@@ -402,7 +402,8 @@ pub fn encode_occupancy_grid(
     w.finish()
 }
 
-const SEP: &str = "================================================================================\n";
+const SEP: &str =
+    "================================================================================\n";
 
 const DEF_TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
 const DEF_HEADER: &str = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n";
@@ -551,7 +552,10 @@ mod tests {
             linear: [3.0, 0.0, 0.0],
             angular: [0.0, 0.0, 0.25],
         };
-        assert_eq!(OdometryMsg::decode(&odom.encode(), Wire::Cdr).unwrap(), odom);
+        assert_eq!(
+            OdometryMsg::decode(&odom.encode(), Wire::Cdr).unwrap(),
+            odom
+        );
         let tf = vec![TransformStampedMsg {
             header: odom.header.clone(),
             child_frame_id: "laser".into(),

@@ -208,7 +208,11 @@ impl McapWriter {
             let _ = writeln!(y, "        type: {}", t.type_name);
             let _ = writeln!(y, "        serialization_format: cdr");
             let _ = writeln!(y, "        offered_qos_profiles: {qos}");
-            let _ = writeln!(y, "        type_description_hash: {}", type_hash(&t.type_name));
+            let _ = writeln!(
+                y,
+                "        type_description_hash: {}",
+                type_hash(&t.type_name)
+            );
             let _ = writeln!(y, "      message_count: {}", t.count);
         }
         let _ = writeln!(y, "  compression_format: ''");
@@ -216,7 +220,10 @@ impl McapWriter {
         let _ = writeln!(y, "  relative_file_paths:\n    - {file_name}");
         let _ = writeln!(y, "  files:");
         let _ = writeln!(y, "    - path: {file_name}");
-        let _ = writeln!(y, "      starting_time:\n        nanoseconds_since_epoch: {start}");
+        let _ = writeln!(
+            y,
+            "      starting_time:\n        nanoseconds_since_epoch: {start}"
+        );
         let _ = writeln!(y, "      duration:\n        nanoseconds: {duration}");
         let _ = writeln!(y, "      message_count: {total}");
         let _ = writeln!(y, "  custom_data:\n    sextant.writer: sextant-io");
@@ -264,11 +271,7 @@ pub fn write_rosbag2(
     let tf_static = w.add_topic("/tf_static", ros_msg::TF_MESSAGE, true)?;
     let scan_topic = w.add_topic("/scan", ros_msg::LASER_SCAN, false)?;
     let odom_topic = w.add_topic("/odom", ros_msg::ODOMETRY, false)?;
-    let t0 = recording
-        .events
-        .first()
-        .map_or(0, |e| e.stamp().0)
-        .max(0);
+    let t0 = recording.events.first().map_or(0, |e| e.stamp().0).max(0);
     let tf = ros_msg::TransformStampedMsg {
         header: ros_msg::Header {
             stamp_ns: t0,

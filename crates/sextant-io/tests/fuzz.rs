@@ -172,7 +172,10 @@ fn ros1_bag(rec: &Recording) -> Vec<u8> {
     field(&mut h, "chunk_count", &1u32.to_le_bytes());
     record(&mut bag, &h, &[b' '; 16]);
     let mut chunk = Vec::new();
-    for (id, topic, ty) in [(0, "/scan", "sensor_msgs/LaserScan"), (1, "/odom", "nav_msgs/Odometry")] {
+    for (id, topic, ty) in [
+        (0, "/scan", "sensor_msgs/LaserScan"),
+        (1, "/odom", "nav_msgs/Odometry"),
+    ] {
         let (h, d) = conn(id, topic, ty);
         record(&mut chunk, &h, &d);
     }

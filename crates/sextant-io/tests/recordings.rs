@@ -19,7 +19,10 @@ fn spielberg_bag_reads_in_stamp_order() {
     assert_eq!(reader.format(), Format::Rosbag2);
     let mount = reader.mount().clone();
     assert_eq!(mount.laser_frame, "laser");
-    assert!(matches!(mount.source, MountSource::Transforms(_)), "{mount:?}");
+    assert!(
+        matches!(mount.source, MountSource::Transforms(_)),
+        "{mount:?}"
+    );
     let (rec, stats, fault) = reader.read_all();
     assert!(fault.is_none(), "{fault:?}");
     assert_eq!(rec.scan_count(), 3600);
@@ -38,7 +41,12 @@ fn spielberg_bag_reads_in_stamp_order() {
         .collect();
     let truth_stamps: Vec<Stamp> = truth.iter().map(|t| t.stamp).collect();
     assert_eq!(scans, truth_stamps);
-    let Event::Scan(first) = rec.events.iter().find(|e| matches!(e, Event::Scan(_))).unwrap() else {
+    let Event::Scan(first) = rec
+        .events
+        .iter()
+        .find(|e| matches!(e, Event::Scan(_)))
+        .unwrap()
+    else {
         unreachable!()
     };
     assert_eq!(first.ranges_m.len(), 1080);
@@ -87,8 +95,18 @@ fn carmen_logs_yield_the_reference_with_its_stamps() {
             })
             .collect();
         let (first, last) = (odom[0], *odom.last().unwrap());
-        assert!(first.translation().distance(reference[0].pose.translation()) < 1e-5);
-        let end = last.translation().distance(reference.last().unwrap().pose.translation());
-        assert!((end - drift_m).abs() < 0.06, "{name}: end drift {end} m, SOURCE says {drift_m}");
+        assert!(
+            first
+                .translation()
+                .distance(reference[0].pose.translation())
+                < 1e-5
+        );
+        let end = last
+            .translation()
+            .distance(reference.last().unwrap().pose.translation());
+        assert!(
+            (end - drift_m).abs() < 0.06,
+            "{name}: end drift {end} m, SOURCE says {drift_m}"
+        );
     }
 }

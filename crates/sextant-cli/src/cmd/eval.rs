@@ -56,13 +56,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             seed: 0,
         },
     )
-    .with_context(|| {
-        format!(
-            "{} vs {}",
-            args.estimate.display(),
-            args.truth.display()
-        )
-    })?;
+    .with_context(|| format!("{} vs {}", args.estimate.display(), args.truth.display()))?;
     println!(
         "matched {matched} of {} estimates with {} truth poses ({})",
         estimate.len(),

@@ -177,17 +177,19 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let mut fault: Option<String> = None;
     let mut initial_poses = 0u64;
     let on_results = |loc: &Localizer,
-                          batch: Vec<ScanResult>,
-                          mcap: &mut RunMcapWriter,
-                          results: &mut Vec<ScanResult>,
-                          clouds: &mut Vec<CloudSnapshot>|
+                      batch: Vec<ScanResult>,
+                      mcap: &mut RunMcapWriter,
+                      results: &mut Vec<ScanResult>,
+                      clouds: &mut Vec<CloudSnapshot>|
      -> anyhow::Result<()> {
         for r in batch {
             let cloud = mcap
                 .cloud_due(r.stamp)
                 .then(|| loc.filter().particles().poses());
             if let Some(p) = &cloud
-                && clouds.last().is_none_or(|c| r.stamp.secs_since(c.stamp) >= 15.0)
+                && clouds
+                    .last()
+                    .is_none_or(|c| r.stamp.secs_since(c.stamp) >= 15.0)
             {
                 clouds.push(CloudSnapshot {
                     stamp: r.stamp,
@@ -264,9 +266,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             fault.map(|f| format!(" ({f})")).unwrap_or_default()
         );
     }
-    let truth: Option<Vec<StampedPose>> = truth_file.or_else(|| {
-        (!references.is_empty()).then(|| references.clone())
-    });
+    let truth: Option<Vec<StampedPose>> =
+        truth_file.or_else(|| (!references.is_empty()).then(|| references.clone()));
     if truth_file_is_none(&args) && !references.is_empty() {
         mcap.write_truth(&references)?;
     }
@@ -288,7 +289,11 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         })
         .collect();
     let paired = match &truth {
-        Some(t) => Some(sextant_eval::associate(&estimates, t, &Association::by_stamp())?),
+        Some(t) => Some(sextant_eval::associate(
+            &estimates,
+            t,
+            &Association::by_stamp(),
+        )?),
         None => None,
     };
     let info = RunInfo {
@@ -353,7 +358,11 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         run.results.len(),
         recording_s,
         elapsed_s,
-        if elapsed_s > 0.0 { recording_s / elapsed_s } else { 0.0 },
+        if elapsed_s > 0.0 {
+            recording_s / elapsed_s
+        } else {
+            0.0
+        },
         stats.messages,
         stats.decode_errors,
         stats.beam_count_changed,
