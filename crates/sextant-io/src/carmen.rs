@@ -129,7 +129,7 @@ fn parse_laser(kind: LaserKind, fields: &[&str]) -> Option<LaserLine> {
                 .map(|s| s.parse::<f32>().ok())
                 .collect();
             let p = &fields[2 + n..];
-            let increment = if n % 2 == 0 {
+            let increment = if n.is_multiple_of(2) {
                 std::f64::consts::PI / n as f64
             } else {
                 std::f64::consts::PI / (n.max(2) - 1) as f64

@@ -80,8 +80,11 @@ fn connection_of(fields: &HashMap<&str, &[u8]>, data: &[u8]) -> Option<(u32, Con
     ))
 }
 
-/// One record read from a byte stream: (header fields buffer, data).
-fn read_record<R: Read>(r: &mut R, limit: u64) -> Result<Option<(Vec<u8>, Vec<u8>)>, String> {
+/// A record: its header fields (unparsed) and its data.
+type Record = (Vec<u8>, Vec<u8>);
+
+/// One record read from a byte stream.
+fn read_record<R: Read>(r: &mut R, limit: u64) -> Result<Option<Record>, String> {
     let mut len = [0u8; 4];
     match r.read(&mut len[..1]) {
         Ok(0) => return Ok(None),
