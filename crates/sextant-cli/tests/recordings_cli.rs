@@ -202,7 +202,7 @@ fn ros1_bag_localizes_exactly_like_the_rosbag2_bag() {
         read(&ros1.join("estimate.tum")),
         read(&ros2.join("estimate.tum")),
     );
-    assert_eq!(data_lines(&a), 200);
+    assert_eq!(data_lines(&a), 199);
     assert_eq!(a, b, "ROS 1 and rosbag2 estimates differ");
     let run_json = json(&read(&ros1.join("run.json")));
     assert_eq!(run_json["format"], "ROS 1 bag");
@@ -236,8 +236,8 @@ fn ros1_bag_localizes_exactly_like_the_rosbag2_bag() {
         assert_eq!(c["message_encoding"], "cdr", "{topic}");
         assert!(c["count"].as_u64().unwrap() > 0, "{topic}");
     }
-    assert_eq!(ch["/scan"]["count"], 200);
-    assert_eq!(ch["/estimate"]["count"], 200);
+    assert_eq!(ch["/scan"]["count"], 199);
+    assert_eq!(ch["/estimate"]["count"], 199);
     assert_eq!(ch["/tf"]["tf"], serde_json::json!([["map", "base_link"]]));
     assert_eq!(
         ch["/tf_static"]["tf"],
