@@ -3,6 +3,7 @@
 //! This crate is the core and the API boundary. It does no IO, reads no clock and holds
 //! no global RNG: time stamps and random generators are arguments.
 
+pub mod beams;
 pub mod geom;
 pub mod map;
 pub mod raycast;
@@ -16,3 +17,5 @@ pub mod models;
 pub use filter::{Estimate, FilterConfig, ParticleFilter, ParticleSet};
 pub mod localizer;
 pub use localizer::{Localizer, LocalizerConfig, ScanResult, SharedLocalizer, UpdateReport};
+pub mod cluster;
+pub mod health;

@@ -2,6 +2,9 @@
 
 pub mod bench;
 pub mod demo;
+pub mod eval;
+pub mod experiment;
+pub mod localize;
 pub mod map_generate;
 pub mod map_info;
 pub mod model_table;
