@@ -219,7 +219,8 @@ impl Default for BeamSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RayCastSection {
-    /// `march_exact` (default), `exact` or `ray_marching`.
+    /// Any backend name of `sextant bench raycast`; `facet` by default (see
+    /// `sextant::raycast`).
     pub backend: String,
     /// Model max range, m. Default 10.
     pub max_range_m: f64,

@@ -33,6 +33,8 @@ fn tolerance(backend: Backend) -> Option<(f64, f64, f64)> {
         Backend::RayMarching => Some((1.0, 1.5, 8.0)),
         Backend::Cddt | Backend::PrunedCddt => Some((5.0, 12.0, 198.5)),
         Backend::Lut => Some((4.0, 10.0, 150.0)),
+        // The bar for the fast exact-enough backend.
+        Backend::Facet => Some((0.5, 1.0, 2.0)),
         _ => Some((0.0, 0.0, 0.0)),
     }
 }

@@ -53,7 +53,13 @@ pub(crate) trait Kernel: Sync {
     /// A shortcut for all beams of one pose, in metres, when the backend has one for this
     /// pose (grid-frame heading `th`); returns false to cast beam by beam instead.
     #[inline]
-    fn cast_pose_m(&self, _state: &Self::PoseState, _th: f64, _beams: &[Beam], _out: &mut [f32]) -> bool {
+    fn cast_pose_m(
+        &self,
+        _state: &Self::PoseState,
+        _th: f64,
+        _beams: &[Beam],
+        _out: &mut [f32],
+    ) -> bool {
         false
     }
 }

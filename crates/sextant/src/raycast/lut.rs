@@ -74,7 +74,7 @@ impl RankBits {
 pub const MARGIN_M: f64 = 2.0;
 
 /// The cells within `d` cells (Chebyshev distance) of a set cell of a `w` × `h` mask.
-fn dilate(mask: &[bool], w: usize, h: usize, d: usize) -> Vec<bool> {
+pub(crate) fn dilate(mask: &[bool], w: usize, h: usize, d: usize) -> Vec<bool> {
     // Separable: along rows, then along columns, each with prefix counts.
     let pass = |src: &[bool], len: usize, lines: usize, at: &dyn Fn(usize, usize) -> usize| {
         let mut out = vec![false; src.len()];

@@ -21,7 +21,8 @@
 //! | [`MarchExact`] | [`march_exact`] | exact: conservative EDT steps + exact finish |
 //! | [`Cddt`] (plain and pruned) | [`cddt`] | approximate: Walsh & Karaman's compressed directional distance transform |
 //! | [`Lut`] | [`lut`] | approximate: range per (cell, heading bin), u16 |
-//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours; the default) |
+//! | [`Facet`] | [`facet`] | approximate with a tested bound (p95 ≤ 1 cell, p99 ≤ 2): range table read as wall facets + exact fallback (ours; the default) |
+//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours) |
 //!
 //! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
 //! a batch the heading's sine and cosine are taken once per pose.
@@ -31,6 +32,7 @@ pub mod cddt;
 mod cells;
 pub mod cone_step;
 pub mod exact;
+pub mod facet;
 pub mod frame;
 pub mod lut;
 pub mod march_exact;
@@ -40,6 +42,7 @@ pub use bresenham::Bresenham;
 pub use cddt::Cddt;
 pub use cone_step::ConeStep;
 pub use exact::ExactCaster;
+pub use facet::Facet;
 pub use lut::Lut;
 pub use march_exact::MarchExact;
 pub use marching::RayMarching;
@@ -137,14 +140,17 @@ pub enum Backend {
     PrunedCddt,
     /// [`Lut`].
     Lut,
-    /// [`ConeStep`]. The default: exact and the fastest exact one.
-    #[default]
+    /// [`ConeStep`]: the fastest exact one.
     ConeStep,
+    /// [`Facet`]. The default: the fastest that stays within a cell of the reference at
+    /// p95 and two at p99 (its tests hold it there).
+    #[default]
+    Facet,
 }
 
 impl Backend {
     /// Every backend, in a fixed order.
-    pub const ALL: [Backend; 8] = [
+    pub const ALL: [Backend; 9] = [
         Backend::Exact,
         Backend::Bresenham,
         Backend::RayMarching,
@@ -153,6 +159,7 @@ impl Backend {
         Backend::PrunedCddt,
         Backend::Lut,
         Backend::ConeStep,
+        Backend::Facet,
     ];
 
     /// The name used in configs and benchmark output.
@@ -166,6 +173,7 @@ impl Backend {
             Backend::PrunedCddt => "pcddt",
             Backend::Lut => "lut",
             Backend::ConeStep => "cone_step",
+            Backend::Facet => "facet",
         }
     }
 
@@ -207,6 +215,7 @@ impl Backend {
             Backend::PrunedCddt => Box::new(Cddt::new(grid, config, options.theta_bins, true)?),
             Backend::Lut => Box::new(Lut::new(grid, config, options.theta_bins)?),
             Backend::ConeStep => Box::new(ConeStep::with_bins(grid, config, options.theta_bins)?),
+            Backend::Facet => Box::new(Facet::new(grid, config, options.theta_bins)?),
         })
     }
 }

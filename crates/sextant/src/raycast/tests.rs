@@ -33,6 +33,8 @@ fn tolerance(backend: Backend) -> Option<(f64, f64, f64)> {
         // Heavy tail: only the max range bounds p99.
         Backend::Cddt | Backend::PrunedCddt => Some((1.5, 3.0, 30.0)),
         Backend::Lut => Some((1.0, 1.5, 15.0)),
+        // The bar for the fast exact-enough backend.
+        Backend::Facet => Some((0.5, 1.0, 2.0)),
         _ => Some((0.0, 0.0, 0.0)),
     }
 }
@@ -265,7 +267,7 @@ fn names_round_trip() {
         assert_eq!(Backend::from_name(b.name()), Some(b));
     }
     assert_eq!(Backend::from_name("nope"), None);
-    assert_eq!(Backend::default(), Backend::ConeStep);
+    assert_eq!(Backend::default(), Backend::Facet);
 }
 
 #[test]

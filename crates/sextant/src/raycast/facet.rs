@@ -1,0 +1,488 @@
+//! Facet (our design): a range table whose two neighbouring headings name the **wall
+//! facet** a ray meets, so that one table read and one line intersection give the
+//! range from the true origin at the true heading; where the table cannot vouch for a
+//! facet, an exact cast ([`super::ConeStep`]) answers.
+//!
+//! # Idea
+//! A lookup table (RangeLibc's giant LUT, our [`super::Lut`]) answers with the range from
+//! the *cell centre* at the *bin heading*: off by the origin's offset in the cell and the
+//! heading's offset in the bin, which at 5 m and 112 bins is several cells at a corner or
+//! on a wall seen at a slant. Facet keeps the same kind of table, but reads it as
+//! geometry. For a block C of `s` × `s` cells, a representative point c in C and the bin
+//! edges `φ_k = k·2π/B`, the table holds the exact range `r_k` from c along `φ_k` (u16).
+//! A query from p ∈ C at heading θ ∈ [φ_k, φ_{k+1}) reads `r_k` and `r_{k+1}`, which
+//! give two wall points
+//!
+//! ```text
+//!   h_k = c + r_k·e(φ_k),   h_{k+1} = c + r_{k+1}·e(φ_{k+1})
+//! ```
+//!
+//! and, when both lie on one straight wall, the range is where the ray p + t·e(θ)
+//! crosses the line through them (the facet):
+//!
+//! ```text
+//!   t = ((h_k − p) × f) / (e(θ) × f),   f = h_{k+1} − h_k          (2D cross products)
+//! ```
+//!
+//! For a straight wall this is exact whatever the offsets of p and θ: both are taken
+//! into account by the intersection, not approximated. Grid walls are cell boundaries,
+//! so an axis-aligned wall is a straight line and a slanted one a staircase that the
+//! facet cuts by at most half a cell diagonal.
+//!
+//! # When the facet is trusted, and what happens otherwise
+//! 1. Both edge rays at max range: free space, max range, once the grid confirms that the
+//!    ray's end point is not in a wall.
+//! 2. Both hit, and their ranges differ by at most `SLOPE_TOL · min(r) · Δ + ABS_TOL_CELLS`
+//!    (a straight wall seen at up to about 76° from its normal changes range that slowly
+//!    across one bin; a corner, a doorway or an object edge between the edge rays changes
+//!    it faster): the facet intersection t, if it lies within a block and a half of the
+//!    two ranges. The grid confirms it by two reads of a bitmap: free a quarter cell
+//!    before t, blocking a quarter cell after. Maps from SLAM have ragged walls, so often
+//!    it does not confirm; then an exact traversal from two cells before t, for at most
+//!    ten crossings, finds the entry (or the caller casts exactly).
+//! 3. One edge ray at max range, or a jump: an edge lies between the edge rays; the ray
+//!    meets the near surface or passes it, so an exact traversal starts where the near
+//!    surface can begin (`min(r)·(1 − Δ)` less a block and a half) and runs for at most
+//!    [`BRACKET_STEPS`] crossings.
+//! 4. Everything else (a ray parallel to its facet, a traversal that found nothing in its
+//!    stretch, an origin block whose cells all block, an origin outside the tabled
+//!    space): an exact cast by [`super::MarchExact`].
+//!
+//! On the MIT basement's tight cloud about 75 % of rays end at step 2's bitmap reads,
+//! 20 % in a short traversal and 5–10 % in an exact cast.
+//!
+//! # Error model
+//! Approximate, with a bounded, measured error. The traversals are exact given that the
+//! ray is free up to where they start; the table vouches for that from the two edge rays
+//! of the wedge the ray lies in, so a feature thinner than the wedge (r·Δ wide: 0.28
+//! cells at 5 m, 0.05 m cells, 112 bins) that pokes into it without touching either edge
+//! ray can be missed. On the basement (random free-space queries): p95 0.13 cells, p99
+//! 0.25, 0.6 % over 2 cells. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells
+//! on generated maps and on the Stata basement.
+//!
+//! # Costs
+//! - Memory: 2·B bytes per tabled block (blocks holding a cell within
+//!   [`super::lut::MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
+//!   per block for its representative point + 1 byte per cell (padded blocking flags) +
+//!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
+//!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`]: 2
+//!   on the basement at 112 bins (39 MB in all).
+//! - Build: an EDT, then one exact cast per tabled block and bin edge, in parallel
+//!   (1.4 s on the basement on two threads).
+//! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
+//!   by every beam of the pose), a dozen multiply-adds, one division and two bitmap reads.
+
+use super::cells::{PaddedCells, Walk, walk};
+use super::exact::Blocking;
+use super::frame::{GridFrame, Kernel, Ray};
+use super::lut::{MARGIN_M, RankBits, dilate};
+use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
+use crate::geom::{Point2, Pose2};
+use crate::map::{CellState, OccupancyGrid};
+use rayon::prelude::*;
+use std::f64::consts::TAU;
+
+/// The most bytes the range table may take; the block side grows to fit.
+pub const TABLE_BUDGET_BYTES: usize = 48 << 20;
+
+/// A straight wall seen at up to atan(SLOPE_TOL) from its normal passes the jump test.
+const SLOPE_TOL: f64 = 4.0;
+
+/// Range difference across one bin that any facet may have (staircase walls), cells.
+const ABS_TOL_CELLS: f64 = 1.5;
+
+/// How far before and after a facet hit the grid is read to confirm it, cells.
+const PROBE_CELLS: f64 = 0.25;
+
+/// The short traversal of an unconfirmed facet hit starts this far before it, cells.
+const REFINE_CELLS: f64 = 2.0;
+
+/// Crossings of the short traversal.
+const REFINE_STEPS: u32 = 10;
+
+/// Crossings of the traversal across an edge between two edge rays.
+const BRACKET_STEPS: u32 = 32;
+
+/// Code of "no wall within max range".
+const NONE: u16 = u16::MAX;
+
+/// Code of "no representative point": the block's cells all block or its chosen point
+/// does; every query from it is cast exactly.
+const NO_REP: u8 = u8::MAX;
+
+/// Range table read as wall facets (our design; approximate with a tested bound).
+#[derive(Debug, Clone)]
+pub struct Facet {
+    frame: GridFrame,
+    exact: MarchExact,
+    /// Blocking flags with a one-cell border, for the short exact traversal.
+    cells: PaddedCells,
+    blocks: Vec<bool>,
+    /// The blocking cells as bits (row-major), for the confirmation reads.
+    bits: Vec<u64>,
+    rows: RankBits,
+    /// `table[row * bins + k]`: range from the block's point along edge k, in
+    /// `unit_cells`; [`NONE`] beyond max range.
+    table: Vec<u16>,
+    /// Per tabled block: its representative point, as an index into [`Self::reps`].
+    rep_of_row: Vec<u8>,
+    /// Candidate representative points, relative to the block's lower-left corner, cells.
+    reps: Vec<(f64, f64)>,
+    /// Unit vectors of the bin edges, grid frame.
+    edges: Vec<(f64, f64)>,
+    shift: u32,
+    blocks_wide: usize,
+    bins: usize,
+    bins_per_rad: f64,
+    unit_cells: f64,
+    /// Largest range difference across one bin, per cell of range.
+    slope_per_cell: f64,
+}
+
+/// Representative points of a block of side `s`: its centre, then the centres of its
+/// cells (row-major). At most 255 entries (the side is at most 8).
+fn rep_points(s: usize) -> Vec<(f64, f64)> {
+    let mut reps = vec![(s as f64 / 2.0, s as f64 / 2.0)];
+    for j in 0..s {
+        for i in 0..s {
+            reps.push((i as f64 + 0.5, j as f64 + 0.5));
+        }
+    }
+    reps
+}
+
+impl Facet {
+    /// Builds the caster with `theta_bins` heading bins over 2π.
+    pub fn new(
+        grid: &OccupancyGrid,
+        config: RayCastConfig,
+        theta_bins: usize,
+    ) -> Result<Self, RayCastError> {
+        Self::with_budget(grid, config, theta_bins, TABLE_BUDGET_BYTES)
+    }
+
+    fn with_budget(
+        grid: &OccupancyGrid,
+        config: RayCastConfig,
+        theta_bins: usize,
+        budget_bytes: usize,
+    ) -> Result<Self, RayCastError> {
+        super::validate_bins(theta_bins)?;
+        let b = Blocking::new(grid, config)?;
+        let g = b.geometry;
+        let (w, h) = (g.width(), g.height());
+        let exact = MarchExact::new(grid, config)?;
+        let cells = PaddedCells::new(&b.blocks, w, h, false);
+
+        // Cells where particles can be: the enclosed free space and a margin around it.
+        let mut free = grid.enclosed_free_mask();
+        if !free.iter().any(|&f| f) {
+            free = grid.cells().iter().map(|&c| c == CellState::Free).collect();
+        }
+        let margin = (MARGIN_M / g.resolution_m()).round() as usize;
+        let near = dilate(&free, w, h, margin);
+        let wanted = |i: usize| near[i] && !b.blocks[i];
+        let tabled_cells = (0..w * h).filter(|&i| wanted(i)).count();
+
+        // The smallest block side that fits the budget (blocks hold ≥ cells / s² rows).
+        let mut shift = 0u32;
+        while shift < 3 && (tabled_cells >> (2 * shift)) * theta_bins * 2 > budget_bytes {
+            shift += 1;
+        }
+        let s = 1usize << shift;
+        let blocks_wide = w.div_ceil(s);
+        let blocks_high = h.div_ceil(s);
+        let mut tabled_block = vec![false; blocks_wide * blocks_high];
+        for i in (0..w * h).filter(|&i| wanted(i)) {
+            let (col, row) = (i % w, i / w);
+            tabled_block[(row >> shift) * blocks_wide + (col >> shift)] = true;
+        }
+        let rows = RankBits::new(
+            tabled_block.len(),
+            (0..tabled_block.len()).filter(|&i| tabled_block[i]),
+        );
+
+        // Representative point per block: the centre when the cell it lies in is free of
+        // walls (for s = 1 the cell itself), else the first free cell's centre.
+        let reps = rep_points(s);
+        let blocked = |col: usize, row: usize| col >= w || row >= h || b.blocks[row * w + col];
+        // The centre is a corner of the middle cells (s > 1): usable when all four are free.
+        let centre_free = |x0: usize, y0: usize| {
+            let m = s / 2;
+            s == 1
+                || [(m - 1, m - 1), (m, m - 1), (m - 1, m), (m, m)]
+                    .iter()
+                    .all(|&(i, j)| !blocked(x0 + i, y0 + j))
+        };
+        let rep_of_row: Vec<u8> = (0..tabled_block.len())
+            .filter(|&i| tabled_block[i])
+            .map(|i| {
+                let (x0, y0) = ((i % blocks_wide) * s, (i / blocks_wide) * s);
+                if centre_free(x0, y0) {
+                    return 0;
+                }
+                reps.iter()
+                    .skip(1)
+                    .position(|&(dx, dy)| !blocked(x0 + dx as usize, y0 + dy as usize))
+                    .map_or(NO_REP, |p| (p + 1) as u8)
+            })
+            .collect();
+
+        let edges: Vec<(f64, f64)> = (0..theta_bins)
+            .map(|k| {
+                let (sin, cos) = (k as f64 * TAU / theta_bins as f64).sin_cos();
+                (cos, sin)
+            })
+            .collect();
+        let frame = GridFrame::new(&g, config.max_range_m);
+        let max_cells = frame.max_range_cells;
+        let unit_cells = max_cells / f64::from(NONE - 1);
+        let block_index: Vec<usize> = (0..tabled_block.len())
+            .filter(|&i| tabled_block[i])
+            .collect();
+        let mut table = vec![NONE; block_index.len() * theta_bins];
+        table
+            .par_chunks_mut(theta_bins)
+            .zip(block_index.par_iter().zip(rep_of_row.par_iter()))
+            .for_each(|(out, (&i, &rep))| {
+                if rep == NO_REP {
+                    return;
+                }
+                let (dx, dy) = reps[rep as usize];
+                let (ox, oy) = (
+                    ((i % blocks_wide) * s) as f64 + dx,
+                    ((i / blocks_wide) * s) as f64 + dy,
+                );
+                let state = exact.pose_state(ox, oy, ox as usize, oy as usize);
+                for (k, o) in out.iter_mut().enumerate() {
+                    let (cos, sin) = edges[k];
+                    let ray = Ray {
+                        ox,
+                        oy,
+                        dx: cos,
+                        dy: sin,
+                        angle: k as f64 * TAU / theta_bins as f64,
+                    };
+                    let r = exact.cast_cells(&state, &ray);
+                    *o = if r < max_cells {
+                        (r / unit_cells).round().min(f64::from(NONE - 1)) as u16
+                    } else {
+                        NONE
+                    };
+                }
+            });
+
+        let mut bits = vec![0u64; (w * h).div_ceil(64)];
+        for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
+            bits[i / 64] |= 1 << (i % 64);
+        }
+        Ok(Self {
+            frame,
+            exact,
+            cells,
+            bits,
+            blocks: b.blocks,
+            rows,
+            table,
+            rep_of_row,
+            reps,
+            edges,
+            shift,
+            blocks_wide,
+            bins: theta_bins,
+            bins_per_rad: theta_bins as f64 / TAU,
+            unit_cells,
+            slope_per_cell: SLOPE_TOL * TAU / theta_bins as f64,
+        })
+    }
+
+    /// Side of a table block, cells.
+    pub fn block_side(&self) -> usize {
+        1 << self.shift
+    }
+}
+
+/// What every beam of a pose shares.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum FacetOrigin {
+    /// The origin is in a blocking cell.
+    Wall,
+    /// Tabled: the start of its block's row and its representative point, cells.
+    Row(usize, f64, f64),
+    /// Not tabled (or no representative point): cast exactly.
+    Exact((usize, usize)),
+}
+
+impl Kernel for Facet {
+    type PoseState = FacetOrigin;
+
+    #[inline]
+    fn pose_state(&self, ox: f64, oy: f64, col: usize, row: usize) -> FacetOrigin {
+        if self.blocks[row * self.frame.width + col] {
+            return FacetOrigin::Wall;
+        }
+        let (bi, bj) = (col >> self.shift, row >> self.shift);
+        if let Some(r) = self.rows.rank(bj * self.blocks_wide + bi) {
+            let rep = self.rep_of_row[r];
+            if let Some(&(dx, dy)) = self.reps.get(rep as usize) {
+                let s = (1usize << self.shift) as f64;
+                return FacetOrigin::Row(r * self.bins, bi as f64 * s + dx, bj as f64 * s + dy);
+            }
+        }
+        FacetOrigin::Exact(self.exact.pose_state(ox, oy, col, row))
+    }
+
+    #[inline]
+    fn cast_cells(&self, origin: &FacetOrigin, ray: &Ray) -> f64 {
+        let (start, cx, cy) = match *origin {
+            FacetOrigin::Wall => return 0.0,
+            FacetOrigin::Exact(cell) => return self.exact.cast_cells(&cell, ray),
+            FacetOrigin::Row(start, cx, cy) => (start, cx, cy),
+        };
+        match self.table_range(start, cx, cy, ray) {
+            Some(t) => t,
+            None => self
+                .exact
+                .cast_cells(&(ray.ox as usize, ray.oy as usize), ray),
+        }
+    }
+}
+
+impl Facet {
+    /// The range from the table, or `None` when it cannot vouch for one.
+    #[inline(always)]
+    fn table_range(&self, start: usize, cx: f64, cy: f64, ray: &Ray) -> Option<f64> {
+        let k0 = ((ray.angle * self.bins_per_rad) as usize).min(self.bins - 1);
+        let k1 = if k0 + 1 == self.bins { 0 } else { k0 + 1 };
+        let c0 = *self.table.get(start + k0)?;
+        let c1 = *self.table.get(start + k1)?;
+        if c0 == NONE && c1 == NONE {
+            // Free space; the grid confirms that max range does not end in a wall.
+            let m = self.frame.max_range_cells - PROBE_CELLS;
+            return (self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true))
+                .then_some(f64::INFINITY);
+        }
+        self.facet_range(c0, c1, k0, k1, cx, cy, ray)
+    }
+
+    /// The exact traversal from `REFINE_CELLS` before `t` to as far after it, assuming the
+    /// ray free before that (the facet vouches for it).
+    #[inline(always)]
+    fn refine(&self, ray: &Ray, t: f64) -> Option<f64> {
+        let t0 = (t - REFINE_CELLS).max(0.0);
+        let (x, y) = (ray.ox + t0 * ray.dx, ray.oy + t0 * ray.dy);
+        if self.blocking_at(x, y) != Some(false) {
+            return None;
+        }
+        let c = &self.cells;
+        let d = self.frame.dda(ray, c.stride);
+        match walk(&c.bytes, c.stride, &d, t0, REFINE_STEPS) {
+            Walk::Hit(hit) if hit <= t + REFINE_CELLS => Some(hit),
+            Walk::End if d.t_end <= t + REFINE_CELLS => Some(f64::INFINITY),
+            _ => None,
+        }
+    }
+
+    /// The exact traversal from `t0` for [`BRACKET_STEPS`] crossings, assuming the ray
+    /// free before it.
+    #[inline(always)]
+    fn bracket(&self, ray: &Ray, t0: f64) -> Option<f64> {
+        let t0 = t0.max(0.0);
+        let (x, y) = (ray.ox + t0 * ray.dx, ray.oy + t0 * ray.dy);
+        if self.blocking_at(x, y) != Some(false) {
+            return None;
+        }
+        let c = &self.cells;
+        let d = self.frame.dda(ray, c.stride);
+        match walk(&c.bytes, c.stride, &d, t0, BRACKET_STEPS) {
+            Walk::Hit(hit) => Some(hit),
+            Walk::End => Some(f64::INFINITY),
+            Walk::Paused(..) => None,
+        }
+    }
+
+    /// Whether the cell under a grid-frame point blocks, `None` outside the grid.
+    #[inline(always)]
+    fn blocking_at(&self, x: f64, y: f64) -> Option<bool> {
+        if !(x >= 0.0 && y >= 0.0 && x < self.frame.w_f && y < self.frame.h_f) {
+            return None;
+        }
+        let i = y as usize * self.frame.width + x as usize;
+        Some(self.bits[i / 64] >> (i % 64) & 1 == 1)
+    }
+
+    /// The facet intersection, or `None` when the table does not vouch for it.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn facet_range(
+        &self,
+        c0: u16,
+        c1: u16,
+        k0: usize,
+        k1: usize,
+        cx: f64,
+        cy: f64,
+        ray: &Ray,
+    ) -> Option<f64> {
+        let slack = 1.5 + (1usize << self.shift) as f64;
+        let (r0, r1) = (
+            f64::from(c0) * self.unit_cells,
+            f64::from(c1) * self.unit_cells,
+        );
+        let (lo, hi) = if r0 < r1 { (r0, r1) } else { (r1, r0) };
+        if c0 == NONE || c1 == NONE || hi - lo > lo * self.slope_per_cell + ABS_TOL_CELLS {
+            // An edge between the two edge rays: the ray meets the near surface or passes
+            // it; traverse exactly from where the near surface can begin.
+            return self.bracket(ray, lo * (1.0 - self.slope_per_cell / SLOPE_TOL) - slack);
+        }
+        let (e0, e1) = (self.edges[k0], self.edges[k1]);
+        let (h0x, h0y) = (cx + r0 * e0.0, cy + r0 * e0.1);
+        let (fx, fy) = (cx + r1 * e1.0 - h0x, cy + r1 * e1.1 - h0y);
+        let den = ray.dx * fy - ray.dy * fx;
+        // Parallel to the facet (or a degenerate facet): no intersection to trust.
+        if !(den.abs() > 1e-9 * (fx.abs() + fy.abs()).max(1e-9)) {
+            return None;
+        }
+        let t = ((h0x - ray.ox) * fy - (h0y - ray.oy) * fx) / den;
+        if !(t >= lo - slack && t <= hi + slack && t >= 0.0) {
+            return None;
+        }
+        // The grid confirms a wall entry at t: free just before, blocking just after.
+        let before = t - PROBE_CELLS;
+        let after = t + PROBE_CELLS;
+        if self.blocking_at(ray.ox + before * ray.dx, ray.oy + before * ray.dy) == Some(false)
+            && self.blocking_at(ray.ox + after * ray.dx, ray.oy + after * ray.dy) == Some(true)
+        {
+            return Some(t);
+        }
+        // Not confirmed (a staircase wall, a slanted view): traverse exactly around t.
+        self.refine(ray, t)
+    }
+}
+
+impl RayCast for Facet {
+    fn name(&self) -> &'static str {
+        Backend::Facet.name()
+    }
+    fn max_range_m(&self) -> f64 {
+        self.frame.max_range_m
+    }
+    fn heap_bytes(&self) -> usize {
+        self.exact.heap_bytes()
+            + self.cells.heap_bytes()
+            + self.blocks.capacity()
+            + self.bits.capacity() * 8
+            + self.rows.heap_bytes()
+            + self.table.capacity() * 2
+            + self.rep_of_row.capacity()
+            + self.reps.capacity() * 16
+            + self.edges.capacity() * 16
+    }
+    fn cast(&self, origin: Point2, angle_rad: f64) -> f64 {
+        self.frame.cast_one(self, origin, angle_rad)
+    }
+    fn cast_batch(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
+        self.frame
+            .cast_batch(self, laser_poses, beam_angles_rad, out);
+    }
+}
