@@ -219,7 +219,7 @@ impl Default for BeamSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RayCastSection {
-    /// Any backend name of `sextant bench raycast`; `facet` by default (see
+    /// Any backend name of `sextant bench raycast`; `cone_step` (exact) by default (see
     /// `sextant::raycast`).
     pub backend: String,
     /// Model max range, m. Default 10.

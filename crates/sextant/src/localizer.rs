@@ -93,8 +93,7 @@ pub struct LocalizerConfig {
     /// bias, and metres keep the meaning across map resolutions. `None` uses
     /// `beam.sigma_hit_cells` as given.
     pub sigma_hit_m: Option<f64>,
-    /// Ray-casting backend. By default [`Backend::Facet`] (fast; within 1 cell at p95 and
-    /// 2 at p99 of the exact reference).
+    /// Ray-casting backend. By default [`Backend::ConeStep`] (exact).
     pub backend: Backend,
     /// Model max range, metres. By default 10 m.
     pub max_range_m: f64,

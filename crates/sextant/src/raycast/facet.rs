@@ -58,7 +58,10 @@
 //! cells at 5 m, 0.05 m cells, 112 bins) that pokes into it without touching either edge
 //! ray can be missed. On the basement (random free-space queries): p95 0.13 cells, p99
 //! 0.25, 0.6 % over 2 cells. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells
-//! on generated maps and on the Stata basement.
+//! on generated maps and on the Stata basement. Maps strewn with isolated specks (the
+//! GMapping maps of the CARMEN logs) break the assumption: on ACES p99 is 4.6 cells, and
+//! a 300-particle filter on the ACES log diverges with Facet where it tracks with the
+//! exact backends. That is why it is not the default.
 //!
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within

@@ -21,8 +21,8 @@
 //! | [`MarchExact`] | [`march_exact`] | exact: conservative EDT steps + exact finish |
 //! | [`Cddt`] (plain and pruned) | [`cddt`] | approximate: Walsh & Karaman's compressed directional distance transform |
 //! | [`Lut`] | [`lut`] | approximate: range per (cell, heading bin), u16 |
-//! | [`Facet`] | [`facet`] | approximate with a tested bound (p95 ≤ 1 cell, p99 ≤ 2): range table read as wall facets + exact fallback (ours; the default) |
-//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours) |
+//! | [`Facet`] | [`facet`] | approximate with a tested bound (p95 ≤ 1 cell, p99 ≤ 2): range table read as wall facets + exact fallback (ours) |
+//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours; the default) |
 //!
 //! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
 //! a batch the heading's sine and cosine are taken once per pose.
@@ -140,11 +140,11 @@ pub enum Backend {
     PrunedCddt,
     /// [`Lut`].
     Lut,
-    /// [`ConeStep`]: the fastest exact one.
-    ConeStep,
-    /// [`Facet`]. The default: the fastest that stays within a cell of the reference at
-    /// p95 and two at p99 (its tests hold it there).
+    /// [`ConeStep`]. The default: exact, and the fastest exact one in the filter pattern.
     #[default]
+    ConeStep,
+    /// [`Facet`]: faster, within a cell of the reference at p95 and two at p99 on maps of
+    /// continuous walls; isolated specks (GMapping maps) can slip between its edge rays.
     Facet,
 }
 

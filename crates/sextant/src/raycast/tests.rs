@@ -267,7 +267,7 @@ fn names_round_trip() {
         assert_eq!(Backend::from_name(b.name()), Some(b));
     }
     assert_eq!(Backend::from_name("nope"), None);
-    assert_eq!(Backend::default(), Backend::Facet);
+    assert_eq!(Backend::default(), Backend::ConeStep);
 }
 
 #[test]
