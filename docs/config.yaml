@@ -10,7 +10,7 @@ filter:
   squash: 0.25                 # exponent on the scan likelihood (the seed's fourth root)
 
 motion:
-  model: velocity              # velocity (the seed's eq. 2, twist-driven) | odom_delta (pose deltas)
+  model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven)
   velocity:
     sigma_v_mps: 0.05          # speed noise, m/s per sqrt(s) (per message with per_message)
     sigma_v_frac: 0.05         # extra speed noise, fraction of |v|
@@ -20,12 +20,15 @@ motion:
     mid_heading: true          # move along the step's mid heading (false: eq. 2 literally)
   odom_delta:
     trans_per_m: 0.05          # translation sigma per metre travelled, m/m
-    trans_per_rad: 0.01        # translation sigma per radian turned, m/rad
-    rot_per_rad: 0.05          # rotation sigma per radian turned, rad/rad
+    trans_per_rad: 0.05        # translation sigma per radian turned, m/rad
+    rot_per_rad: 0.3           # rotation sigma per radian turned, rad/rad
+    rot_per_sqrt_rad: 0.02     # rotation sigma per sqrt(radian) turned (a random walk: rate-independent), rad/sqrt(rad)
     rot_per_m: 0.02            # rotation sigma per metre travelled, rad/m
+    trans_per_sqrt_s: 0.02     # translation sigma floor, m per sqrt(s) of the step
+    rot_per_sqrt_s: 0.005      # rotation sigma floor, rad per sqrt(s) of the step
 
 beam_model:
-  sigma_hit_m: 0.2             # sigma_hit, m (null: use sigma_hit_cells)
+  sigma_hit_m: 0.1             # sigma_hit, m (null: use sigma_hit_cells)
   sigma_hit_cells: 8.0         # sigma_hit in sensor-table cells, when sigma_hit_m is null
   alpha_hit: 0.74
   alpha_short: 0.07
@@ -34,7 +37,7 @@ beam_model:
 
 ray_casting:
   backend: march_exact         # march_exact (exact, fast) | exact | ray_marching
-  max_range_m: 10.0            # model max range, m; longer beams count as max range
+  max_range_m: 30.0            # model max range, m; longer beams count as max range
   unknown_blocks: false        # unknown map cells stop rays
   table_cell_m: null           # sensor-table cell, m (null: one map cell)
 
@@ -75,6 +78,7 @@ global:                        # global localization (--global) and re-initialis
     bin_xy_m: 0.5
     bin_theta_deg: 10.0
   reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
+  reinit_min_lost_scans: 10    # ... and for at least this many consecutive scans
 
 health:
   explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m

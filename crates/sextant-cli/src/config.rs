@@ -100,7 +100,7 @@ pub enum ScalingKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotionSection {
-    /// `velocity` (default) or `odom_delta`.
+    /// `odom_delta` (default) or `velocity`.
     pub model: MotionKind,
     /// Velocity model parameters.
     pub velocity: VelocitySection,
@@ -111,7 +111,7 @@ pub struct MotionSection {
 impl Default for MotionSection {
     fn default() -> Self {
         Self {
-            model: if matches!(MotionModel::default(), MotionModel::OdomDelta(_)) {
+            model: if matches!(LocalizerConfig::default().motion, MotionModel::OdomDelta(_)) {
                 MotionKind::OdomDelta
             } else {
                 MotionKind::Velocity
@@ -163,12 +163,18 @@ impl Default for VelocitySection {
 pub struct OdomDeltaSection {
     /// Translation σ per metre travelled (m/m). Default 0.05.
     pub trans_per_m: f64,
-    /// Translation σ per radian turned (m/rad). Default 0.01.
+    /// Translation σ per radian turned (m/rad). Default 0.05.
     pub trans_per_rad: f64,
-    /// Rotation σ per radian turned (rad/rad). Default 0.05.
+    /// Rotation σ per radian turned (rad/rad). Default 0.3.
     pub rot_per_rad: f64,
+    /// Rotation σ per √radian turned (rad/√rad). Default 0.02.
+    pub rot_per_sqrt_rad: f64,
     /// Rotation σ per metre travelled (rad/m). Default 0.02.
     pub rot_per_m: f64,
+    /// Translation σ floor, m per √s of the step. Default 0.02.
+    pub trans_per_sqrt_s: f64,
+    /// Rotation σ floor, rad per √s of the step. Default 0.005.
+    pub rot_per_sqrt_s: f64,
 }
 
 impl Default for OdomDeltaSection {
@@ -178,7 +184,10 @@ impl Default for OdomDeltaSection {
             trans_per_m: o.trans_per_m,
             trans_per_rad: o.trans_per_rad,
             rot_per_rad: o.rot_per_rad,
+            rot_per_sqrt_rad: o.rot_per_sqrt_rad,
             rot_per_m: o.rot_per_m,
+            trans_per_sqrt_s: o.trans_per_sqrt_s,
+            rot_per_sqrt_s: o.rot_per_sqrt_s,
         }
     }
 }
@@ -187,7 +196,7 @@ impl Default for OdomDeltaSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BeamSection {
-    /// σ_hit in metres; `null` uses `sigma_hit_cells`. Default 0.2.
+    /// σ_hit in metres; `null` uses `sigma_hit_cells`. Default 0.1.
     pub sigma_hit_m: Option<f64>,
     /// σ_hit in sensor-table cells (when `sigma_hit_m` is null). Default 8.
     pub sigma_hit_cells: f64,
@@ -221,7 +230,7 @@ impl Default for BeamSection {
 pub struct RayCastSection {
     /// `march_exact` (default), `exact` or `ray_marching`.
     pub backend: String,
-    /// Model max range, m. Default 10.
+    /// Model max range, m. Default 30.
     pub max_range_m: f64,
     /// Unknown cells stop rays. Default false.
     pub unknown_blocks: bool,
@@ -389,6 +398,8 @@ pub struct GlobalSection {
     pub kld: KldSection,
     /// Re-initialise globally after `lost` this long, s; `null` never. Default 0.5.
     pub reinit_after_lost_s: Option<f64>,
+    /// ... and for at least this many consecutive scans. Default 10.
+    pub reinit_min_lost_scans: usize,
 }
 
 impl Default for GlobalSection {
@@ -398,6 +409,7 @@ impl Default for GlobalSection {
             particles: g.particles,
             kld: KldSection::from_core(g.kld, true),
             reinit_after_lost_s: g.reinit_after_lost_s,
+            reinit_min_lost_scans: g.reinit_min_lost_scans,
         }
     }
 }
@@ -584,7 +596,10 @@ impl ConfigFile {
                 trans_per_m: o.trans_per_m,
                 trans_per_rad: o.trans_per_rad,
                 rot_per_rad: o.rot_per_rad,
+                rot_per_sqrt_rad: o.rot_per_sqrt_rad,
                 rot_per_m: o.rot_per_m,
+                trans_per_sqrt_s: o.trans_per_sqrt_s,
+                rot_per_sqrt_s: o.rot_per_sqrt_s,
             }),
         };
         let b = &self.beam_model;
@@ -628,6 +643,7 @@ impl ConfigFile {
                 particles: self.global.particles,
                 kld: self.global.kld.to_core(),
                 reinit_after_lost_s: self.global.reinit_after_lost_s,
+                reinit_min_lost_scans: self.global.reinit_min_lost_scans,
                 // Not in the YAML yet: the global squash, KLD floor and likelihood field
                 // keep their defaults (see GlobalConfig).
                 ..GlobalConfig::default()

@@ -40,16 +40,27 @@ use crate::cluster::BinSize;
 use crate::filter::{
     Estimate, FilterConfig, KldConfig, ParticleFilter, ResampleCount, ResamplePlan, WeighStats,
 };
-use crate::geom::Pose2;
+use crate::geom::{Pose2, angle_diff};
 use crate::health::{Health, HealthConfig, HealthInputs, HealthMonitor, HealthState};
 use crate::map::FreeSpace;
 use crate::map::OccupancyGrid;
-use crate::models::{BeamModelError, BeamModelParams, BeamTable, MotionModel, OdomStep};
+use crate::models::{
+    BeamModelError, BeamModelParams, BeamTable, MotionModel, OdomDeltaParams, OdomStep,
+};
 use crate::models::{LikelihoodField, LikelihoodFieldError, LikelihoodFieldParams};
 use crate::msg::{Event, LaserScan, Odometry, Stamp};
 use crate::raycast::{Backend, RayCast, RayCastConfig, RayCastError};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
+
+/// Continuity gate of the reported cluster, metres (see `Localizer::cluster_estimate`).
+pub const CONTINUITY_GATE_M: f64 = 1.0;
+/// Continuity gate of the reported cluster, radians.
+pub const CONTINUITY_GATE_RAD: f64 = 0.5;
+/// Another cluster must outweigh the continuing one this many times to take over at once.
+pub const SWITCH_WEIGHT_RATIO: f64 = 3.0;
+/// ... or outweigh it for this many scans in a row.
+pub const SWITCH_AFTER_SCANS: usize = 10;
 
 /// A localizer shared between threads.
 pub type SharedLocalizer = Arc<Mutex<Localizer>>;
@@ -82,20 +93,26 @@ pub enum LocalizerError {
 pub struct LocalizerConfig {
     /// Particle filter settings.
     pub filter: FilterConfig,
-    /// Motion model. By default the seed's velocity model with per-second noise.
+    /// Motion model. By default the odometry-delta model ([`OdomDeltaParams::default`]):
+    /// it needs only the odometry poses (CARMEN logs carry no usable twist), handles any
+    /// direction of travel, and with its √time floor the cloud never collapses. The seed's
+    /// velocity model remains `MotionModel::Velocity`.
     pub motion: MotionModel,
     /// Beam model. By default the report's mixture weights (σ_hit: see `sigma_hit_m`).
     pub beam: BeamModelParams,
     /// σ_hit in metres, converted to table cells (overrides `beam.sigma_hit_cells`).
-    /// By default 0.2 m (nav2_amcl's sigma_hit). **Deviation:** the report's 8 cells
-    /// (0.4 m on its 0.05 m map) is kept by `BeamModelParams::seed_report()` and
-    /// `sextant model table`; in the demo 0.2 m roughly halved the ATE and the along-track
-    /// bias, and metres keep the meaning across map resolutions. `None` uses
-    /// `beam.sigma_hit_cells` as given.
+    /// By default 0.1 m. **Deviation:** the report's 8 cells (0.4 m on its 0.05 m map)
+    /// is kept by `BeamModelParams::seed_report()` and `sextant model table`; in the demo
+    /// 0.2 m (nav2_amcl's sigma_hit) roughly halved the ATE and the along-track bias, and
+    /// 0.1 m did better again on the shared f1tenth bags and CARMEN logs (issue 5); metres
+    /// keep the meaning across map resolutions. `None` uses `beam.sigma_hit_cells` as
+    /// given.
     pub sigma_hit_m: Option<f64>,
     /// Ray-casting backend. By default [`Backend::MarchExact`] (exact).
     pub backend: Backend,
-    /// Model max range, metres. By default 10 m.
+    /// Model max range, metres. By default 30 m (a race LiDAR's range): on a straight,
+    /// only the walls far ahead and behind tell where along it the robot is; at 10 m the
+    /// filter drifted along the Spielberg straights until it diverged.
     pub max_range_m: f64,
     /// Unknown cells stop rays. By default false.
     pub unknown_blocks: bool,
@@ -170,6 +187,10 @@ pub struct GlobalConfig {
     /// Re-initialise globally after the health has been `lost` this long, seconds.
     /// By default 0.5; `None` never.
     pub reinit_after_lost_s: Option<f64>,
+    /// ... and for at least this many consecutive scans. By default 10: at a slow scan
+    /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
+    /// track; at 40 Hz the time rule decides.
+    pub reinit_min_lost_scans: usize,
     /// Squash exponent while global. By default 0.1: one scan must not collapse the
     /// uniform set onto a few aliased hypotheses before motion can tell them apart.
     pub squash: f64,
@@ -190,6 +211,7 @@ impl Default for GlobalConfig {
                 ..KldConfig::default()
             },
             reinit_after_lost_s: Some(0.5),
+            reinit_min_lost_scans: 10,
             squash: 0.1,
             min_particles: 2000,
             likelihood_field: Some(LikelihoodFieldParams::default()),
@@ -201,11 +223,11 @@ impl Default for LocalizerConfig {
     fn default() -> Self {
         Self {
             filter: FilterConfig::default(),
-            motion: MotionModel::default(),
+            motion: MotionModel::OdomDelta(OdomDeltaParams::default()),
             beam: BeamModelParams::seed_report(),
-            sigma_hit_m: Some(0.2),
+            sigma_hit_m: Some(0.1),
             backend: Backend::default(),
-            max_range_m: 10.0,
+            max_range_m: 30.0,
             unknown_blocks: false,
             table_cell_m: None,
             base_from_laser: Pose2::IDENTITY,
@@ -338,6 +360,11 @@ pub struct Localizer {
     last_health: Option<Health>,
     global_phase: bool,
     lost_since: Option<Stamp>,
+    lost_scans: usize,
+    /// The previous reported pose (tracking only) and the odometry delta since it.
+    reported: Option<Pose2>,
+    step_delta: Pose2,
+    outweighed_scans: usize,
     grid: OccupancyGrid,
     tracking_field: Option<LikelihoodField>,
     global_field: Option<LikelihoodField>,
@@ -438,6 +465,10 @@ impl Localizer {
             last_health: None,
             global_phase: false,
             lost_since: None,
+            lost_scans: 0,
+            reported: None,
+            step_delta: Pose2::IDENTITY,
+            outweighed_scans: 0,
             tracking_field,
             global_field: None,
             grid: grid.clone(),
@@ -530,6 +561,9 @@ impl Localizer {
         self.monitor.reset();
         self.last_health = None;
         self.lost_since = None;
+        self.lost_scans = 0;
+        self.reported = None;
+        self.outweighed_scans = 0;
     }
 
     /// Takes one odometry message; returns the scans it lets through.
@@ -656,6 +690,7 @@ impl Localizer {
     /// Predicts the particles from the reference instant to `t`. Returns whether the
     /// odometry at `t` was extrapolated.
     fn predict_to(&mut self, t: Stamp) -> bool {
+        self.step_delta = Pose2::IDENTITY;
         let Some((ref_stamp, ref_odom)) = self.reference else {
             // Not initialised: nothing to predict; keep the odometry history bounded.
             while self.odometry.len() >= 2 && self.odometry[1].stamp <= t {
@@ -672,6 +707,7 @@ impl Localizer {
             Some(o) => Some(o),
             None => self.odometry_at(ref_stamp).map(|(o, _)| o),
         };
+        self.step_delta = start.map_or(Pose2::IDENTITY, |s| s.pose.between(end.pose));
         if let Some(start) = start {
             // Knots: start, every message strictly between, end.
             let mut knots = vec![start];
@@ -823,24 +859,58 @@ impl Localizer {
 
     /// The reported estimate: the heaviest cluster's mean and covariance, or the whole
     /// set's. Also the cluster count and the reported cluster's weight.
-    fn cluster_estimate(&self, whole: Estimate) -> (Estimate, usize, f64) {
-        match self.config.clustering {
-            Some(bins) => {
-                let c = self.filter.clusters(bins);
-                match c.first() {
-                    Some(best) => (
-                        Estimate {
-                            pose: best.mean,
-                            covariance: best.covariance,
-                        },
-                        c.len(),
-                        best.weight,
-                    ),
-                    None => (whole, 0, 0.0),
+    ///
+    /// Continuity (while tracking): the cluster that continues the previous report (its
+    /// mean within [`CONTINUITY_GATE_M`] / [`CONTINUITY_GATE_RAD`] of the previous
+    /// estimate moved by this step's odometry) stays the reported one until another
+    /// cluster outweighs it [`SWITCH_WEIGHT_RATIO`] times, or outweighs it at all for
+    /// [`SWITCH_AFTER_SCANS`] scans in a row. A few random particles that fit one scan
+    /// slightly better elsewhere then cannot make the reported pose jump across the map
+    /// for a scan; a real relocalisation (the tracked cluster fades) still switches.
+    fn cluster_estimate(&mut self, whole: Estimate) -> (Estimate, usize, f64) {
+        let Some(bins) = self.config.clustering else {
+            return (whole, 1, 1.0);
+        };
+        let c = self.filter.clusters(bins);
+        let Some(best) = c.first() else {
+            self.reported = None;
+            return (whole, 0, 0.0);
+        };
+        let mut chosen = best;
+        if let (false, Some(prev)) = (self.global_phase, self.reported) {
+            let expected = prev.compose(self.step_delta);
+            let near = c
+                .iter()
+                .filter(|k| {
+                    let d = (k.mean.x - expected.x).hypot(k.mean.y - expected.y);
+                    d <= CONTINUITY_GATE_M
+                        && angle_diff(k.mean.theta, expected.theta).abs() <= CONTINUITY_GATE_RAD
+                })
+                .max_by(|a, b| a.weight.total_cmp(&b.weight));
+            match near {
+                Some(k) if std::ptr::eq(k, best) => self.outweighed_scans = 0,
+                Some(k) => {
+                    self.outweighed_scans += 1;
+                    if best.weight < SWITCH_WEIGHT_RATIO * k.weight
+                        && self.outweighed_scans < SWITCH_AFTER_SCANS
+                    {
+                        chosen = k;
+                    } else {
+                        self.outweighed_scans = 0;
+                    }
                 }
+                None => self.outweighed_scans = 0,
             }
-            None => (whole, 1, 1.0),
         }
+        self.reported = Some(chosen.mean);
+        (
+            Estimate {
+                pose: chosen.mean,
+                covariance: chosen.covariance,
+            },
+            c.len(),
+            chosen.weight,
+        )
     }
 
     /// Health of `estimate` against the current scan's used beams.
@@ -894,7 +964,7 @@ impl Localizer {
     }
 
     /// Resamples when due. Returns (resampled, injected fraction).
-    fn resample(&mut self, ess: f64, _health: Health) -> (bool, f64) {
+    fn resample(&mut self, ess: f64, health: Health) -> (bool, f64) {
         let n = self.filter.particles().len();
         let target = self.config.filter.particles;
         let count = if self.global_phase {
@@ -915,8 +985,14 @@ impl Localizer {
         if !due {
             return (false, 0.0);
         }
+        // No injection while the health says converged: a dip of w_fast below w_slow
+        // then is a hard scan (an unmapped obstacle, a long corridor), not a lost robot,
+        // and random particles that happen to fit it can outweigh the tracked cluster
+        // and make the reported pose jump across the map.
         let inject = match (self.config.recovery, self.w_slow, self.w_fast) {
-            (Some(r), Some(slow), Some(fast)) if slow > 0.0 && !self.global_phase => {
+            (Some(r), Some(slow), Some(fast))
+                if slow > 0.0 && !self.global_phase && health.state != HealthState::Converged =>
+            {
                 (1.0 - fast / slow).clamp(0.0, r.max_inject_fraction)
             }
             _ => 0.0,
@@ -935,11 +1011,16 @@ impl Localizer {
     fn check_lost(&mut self, stamp: Stamp, health: Health) -> bool {
         if health.state != HealthState::Lost {
             self.lost_since = None;
+            self.lost_scans = 0;
             return false;
         }
         let since = *self.lost_since.get_or_insert(stamp);
+        self.lost_scans += 1;
         match self.config.global.reinit_after_lost_s {
-            Some(after) if stamp.secs_since(since) >= after => {
+            Some(after)
+                if stamp.secs_since(since) >= after
+                    && self.lost_scans >= self.config.global.reinit_min_lost_scans =>
+            {
                 self.initialize_global(stamp);
                 true
             }

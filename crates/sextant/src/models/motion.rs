@@ -232,28 +232,53 @@ impl VelocityParams {
 }
 
 /// Parameters of the odometry-delta model. Standard deviations of the noise added to the
-/// body-frame delta, with `d = |(Δx, Δy)|` metres and `r = |Δθ|` radians:
-/// σ_x = σ_y = `trans_per_m` · d + `trans_per_rad` · r,
-/// σ_θ = `rot_per_rad` · r + `rot_per_m` · d.
+/// body-frame delta, with `d = |(Δx, Δy)|` metres, `r = |Δθ|` radians and the step's
+/// duration `Δt` seconds:
+/// σ_x = σ_y = `trans_per_m` · d + `trans_per_rad` · r + `trans_per_sqrt_s` · √Δt,
+/// σ_θ = `rot_per_rad` · r + `rot_per_sqrt_rad` · √r + `rot_per_m` · d +
+/// `rot_per_sqrt_s` · √Δt.
+///
+/// The √r term is a random walk in the angle turned: its variance adds up over the steps
+/// of a turn, so the heading spread a turn adds does not depend on how finely the
+/// odometry cuts it (90 steps a second in a 40 Hz bag, one step a scan in a CARMEN log),
+/// where the linear terms' spread shrinks with the square root of the step count.
+///
+/// The √Δt terms are a floor: a density (the spread they add grows with √time, whatever
+/// the odometry rate), so that the cloud never collapses onto copies of one particle when
+/// the odometry reports no motion (a car standing at the start, a robot waiting, a wheel
+/// that slips while the encoder says zero) and the filter can still correct what the
+/// odometry got wrong.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OdomDeltaParams {
     /// Translation noise per metre travelled. By default 0.05.
     pub trans_per_m: f64,
-    /// Translation noise per radian turned, m/rad. By default 0.01.
+    /// Translation noise per radian turned, m/rad. By default 0.05.
     pub trans_per_rad: f64,
-    /// Rotation noise per radian turned. By default 0.05.
+    /// Rotation noise per radian turned. By default 0.3: a CARMEN log turns up to 0.6 rad
+    /// between two scans, with the heading error of a whole turn in one step.
     pub rot_per_rad: f64,
+    /// Rotation noise per √radian turned, rad/√rad. By default 0.02: a car's odometry
+    /// yaw rate comes from the steering angle, and in a fast turn the tyres slip, so the
+    /// heading it reports is off by more than a few percent of the turn.
+    pub rot_per_sqrt_rad: f64,
     /// Rotation noise per metre travelled, rad/m. By default 0.02.
     pub rot_per_m: f64,
+    /// Translation noise floor, m per √s. By default 0.02.
+    pub trans_per_sqrt_s: f64,
+    /// Rotation noise floor, rad per √s. By default 0.005.
+    pub rot_per_sqrt_s: f64,
 }
 
 impl Default for OdomDeltaParams {
     fn default() -> Self {
         Self {
             trans_per_m: 0.05,
-            trans_per_rad: 0.01,
-            rot_per_rad: 0.05,
+            trans_per_rad: 0.05,
+            rot_per_rad: 0.3,
+            rot_per_sqrt_rad: 0.02,
             rot_per_m: 0.02,
+            trans_per_sqrt_s: 0.02,
+            rot_per_sqrt_s: 0.005,
         }
     }
 }
@@ -265,8 +290,25 @@ impl OdomDeltaParams {
             trans_per_m: 0.0,
             trans_per_rad: 0.0,
             rot_per_rad: 0.0,
+            rot_per_sqrt_rad: 0.0,
             rot_per_m: 0.0,
+            trans_per_sqrt_s: 0.0,
+            rot_per_sqrt_s: 0.0,
         }
+    }
+
+    /// Standard deviations `(σ_xy m, σ_θ rad)` of the noise for one step.
+    pub fn step_sigmas(&self, step: &OdomStep) -> (f64, f64) {
+        let d = step.delta.x.hypot(step.delta.y);
+        let r = step.delta.theta.abs();
+        let root_dt = step.dt_s.max(0.0).sqrt();
+        (
+            self.trans_per_m * d + self.trans_per_rad * r + self.trans_per_sqrt_s * root_dt,
+            self.rot_per_rad * r
+                + self.rot_per_sqrt_rad * r.sqrt()
+                + self.rot_per_m * d
+                + self.rot_per_sqrt_s * root_dt,
+        )
     }
 }
 
@@ -573,10 +615,7 @@ impl MotionModel {
                 )
             }
             MotionModel::OdomDelta(p) => {
-                let d = step.delta.x.hypot(step.delta.y);
-                let r = step.delta.theta.abs();
-                let st = p.trans_per_m * d + p.trans_per_rad * r;
-                let sr = p.rot_per_rad * r + p.rot_per_m * d;
+                let (st, sr) = p.step_sigmas(step);
                 let noisy = Pose2::new(
                     step.delta.x + normal(rng, st),
                     step.delta.y + normal(rng, st),
