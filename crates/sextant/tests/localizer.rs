@@ -131,9 +131,12 @@ fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
     }
 }
 
+/// The defaults, with the model's max range at the simulated LiDAR's 12 m (beyond it
+/// the streams report no return).
 fn config(base_from_laser: Pose2) -> LocalizerConfig {
     LocalizerConfig {
         base_from_laser,
+        max_range_m: 12.0,
         ..Default::default()
     }
 }
@@ -494,6 +497,9 @@ fn kidnap_is_detected_and_recovered() {
     let (kidnap_s, jump_s) = (4.0, 6.0);
     let s = make_kidnap_stream(14.0, kidnap_s, jump_s, 5);
     let mut config = config(Pose2::IDENTITY);
+    // The stream's odometry carries its exact twist: the velocity model. (With the
+    // odometry-delta default, tuned for recorded data, re-convergence took 6 s here.)
+    config.motion = sextant::models::MotionModel::default();
     config.global.particles = 8000;
     config.global.kld.max_particles = 8000;
     let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
