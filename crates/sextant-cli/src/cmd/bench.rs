@@ -343,12 +343,15 @@ pub fn run_filter(args: BenchFilterArgs) -> anyhow::Result<()> {
         .collect();
 
     let model = MotionModel::default();
-    let step = OdomStep {
+    // Forward and back in turn: the scan is the one taken at `truth`, so the cloud must
+    // stay there (driving on would carry it through the walls, out of the space the
+    // filter is meant for and the table backends cover).
+    let steps = [1.0, -1.0].map(|sign: f64| OdomStep {
         dt_s: 0.025,
-        speed_mps: 1.0,
-        yaw_rate_rps: 0.1,
-        delta: Pose2::new(0.025, 0.0, 0.0025),
-    };
+        speed_mps: sign,
+        yaw_rate_rps: 0.1 * sign,
+        delta: Pose2::new(0.025 * sign, 0.0, 0.0025 * sign),
+    });
     let mut filter = ParticleFilter::new(
         FilterConfig {
             particles: args.particles,
@@ -358,8 +361,10 @@ pub fn run_filter(args: BenchFilterArgs) -> anyhow::Result<()> {
         args.seed,
     );
     filter.init_gaussian(truth, [0.5, 0.5, 0.4]);
-    let one_step = |f: &mut ParticleFilter| {
-        f.predict(&model, &step);
+    let mut parity = 0;
+    let mut one_step = |f: &mut ParticleFilter| {
+        parity ^= 1;
+        f.predict(&model, &steps[parity]);
         f.weigh(caster.as_ref(), &table, Pose2::IDENTITY, &beams, &measured);
         f.resample();
     };

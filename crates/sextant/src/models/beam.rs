@@ -184,9 +184,11 @@ impl BeamTable {
     /// +inf go to the last cell (no-return).
     #[inline]
     pub fn cell_of_range(&self, range_m: f64) -> usize {
-        let c = (range_m * self.inv_cell_m).round();
-        if c >= 0.0 && c < (self.width - 1) as f64 {
-            c as usize
+        // Rounds half up by truncating c + 0.5 (not f64::round, a libm call: this runs
+        // once per beam per particle). NaN goes to the last cell, as before.
+        let c = range_m * self.inv_cell_m + 0.5;
+        if c >= 0.0 {
+            (c as usize).min(self.width - 1)
         } else if c < 0.0 {
             0
         } else {
