@@ -69,7 +69,7 @@
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
 //!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`]: 2
-//!   on the basement at 112 bins (39 MB in all).
+//!   on the basement at 112 bins (37.5 MiB in all).
 //! - Build: an EDT, then one exact cast per tabled block and bin edge, in parallel
 //!   (1.4 s on the basement on two threads).
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
@@ -120,7 +120,6 @@ pub struct Facet {
     exact: MarchExact,
     /// Blocking flags with a one-cell border, for the short exact traversal.
     cells: PaddedCells,
-    blocks: Vec<bool>,
     /// The blocking cells as bits (row-major), for the confirmation reads.
     bits: Vec<u64>,
     rows: RankBits,
@@ -284,7 +283,6 @@ impl Facet {
             exact,
             cells,
             bits,
-            blocks: b.blocks,
             rows,
             table,
             rep_of_row,
@@ -321,7 +319,7 @@ impl Kernel for Facet {
 
     #[inline]
     fn pose_state(&self, ox: f64, oy: f64, col: usize, row: usize) -> FacetOrigin {
-        if self.blocks[row * self.frame.width + col] {
+        if self.blocking_at(ox, oy) != Some(false) {
             return FacetOrigin::Wall;
         }
         let (bi, bj) = (col >> self.shift, row >> self.shift);
@@ -368,39 +366,38 @@ impl Facet {
         self.facet_range(c0, c1, k0, k1, cx, cy, ray)
     }
 
-    /// The exact traversal from `REFINE_CELLS` before `t` to as far after it, assuming the
-    /// ray free before that (the facet vouches for it).
+    /// The exact traversal from `t0` for at most `steps` crossings, assuming the ray free
+    /// before `t0` (the table vouches for it); `None` when the cell at `t0` is not free.
     #[inline(always)]
-    fn refine(&self, ray: &Ray, t: f64) -> Option<f64> {
-        let t0 = (t - REFINE_CELLS).max(0.0);
-        let (x, y) = (ray.ox + t0 * ray.dx, ray.oy + t0 * ray.dy);
-        if self.blocking_at(x, y) != Some(false) {
+    fn traverse(&self, ray: &Ray, t0: f64, steps: u32) -> Option<(Walk, f64)> {
+        let t0 = t0.max(0.0);
+        if self.blocking_at(ray.ox + t0 * ray.dx, ray.oy + t0 * ray.dy) != Some(false) {
             return None;
         }
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
-        match walk(&c.bytes, c.stride, &d, t0, REFINE_STEPS) {
-            Walk::Hit(hit) if hit <= t + REFINE_CELLS => Some(hit),
-            Walk::End if d.t_end <= t + REFINE_CELLS => Some(f64::INFINITY),
+        Some((walk(&c.bytes, c.stride, &d, t0, steps), d.t_end))
+    }
+
+    /// An unconfirmed facet hit at `t`: the exact traversal from [`REFINE_CELLS`] before
+    /// it must find the entry (or the end) within as far after it.
+    #[inline(always)]
+    fn refine(&self, ray: &Ray, t: f64) -> Option<f64> {
+        match self.traverse(ray, t - REFINE_CELLS, REFINE_STEPS)? {
+            (Walk::Hit(hit), _) if hit <= t + REFINE_CELLS => Some(hit),
+            (Walk::End, t_end) if t_end <= t + REFINE_CELLS => Some(f64::INFINITY),
             _ => None,
         }
     }
 
-    /// The exact traversal from `t0` for [`BRACKET_STEPS`] crossings, assuming the ray
-    /// free before it.
+    /// An edge between the edge rays: the exact traversal from `t0` for
+    /// [`BRACKET_STEPS`] crossings.
     #[inline(always)]
     fn bracket(&self, ray: &Ray, t0: f64) -> Option<f64> {
-        let t0 = t0.max(0.0);
-        let (x, y) = (ray.ox + t0 * ray.dx, ray.oy + t0 * ray.dy);
-        if self.blocking_at(x, y) != Some(false) {
-            return None;
-        }
-        let c = &self.cells;
-        let d = self.frame.dda(ray, c.stride);
-        match walk(&c.bytes, c.stride, &d, t0, BRACKET_STEPS) {
-            Walk::Hit(hit) => Some(hit),
-            Walk::End => Some(f64::INFINITY),
-            Walk::Paused(..) => None,
+        match self.traverse(ray, t0, BRACKET_STEPS)? {
+            (Walk::Hit(hit), _) => Some(hit),
+            (Walk::End, _) => Some(f64::INFINITY),
+            (Walk::Paused(..), _) => None,
         }
     }
 
@@ -473,7 +470,6 @@ impl RayCast for Facet {
     fn heap_bytes(&self) -> usize {
         self.exact.heap_bytes()
             + self.cells.heap_bytes()
-            + self.blocks.capacity()
             + self.bits.capacity() * 8
             + self.rows.heap_bytes()
             + self.table.capacity() * 2
