@@ -48,8 +48,9 @@
 //!    stretch, an origin block whose cells all block, an origin outside the tabled
 //!    space): an exact cast by [`super::MarchExact`].
 //!
-//! On the MIT basement's tight cloud about 75 % of rays end at step 2's bitmap reads,
-//! 20 % in a short traversal and 5–10 % in an exact cast.
+//! On the MIT basement's tight cloud (measured with counters while developing it) about
+//! two thirds of rays end at step 2's bitmap reads; step 2's traversal ran for about 23 %
+//! and step 3's for about 12 %, and 5–10 % ended in an exact cast.
 //!
 //! # Error model
 //! Approximate, with a bounded, measured error. The traversals are exact given that the
