@@ -4,10 +4,13 @@
 # A test (crates/sextant-cli/src/config.rs) keeps this file equal to the defaults.
 
 filter:
-  particles: 1000              # particles while tracking
+  particles: 1000              # particles while tracking (the start count under kld)
   beams: 61                    # beams used per scan, selected evenly by index
   resample_ess_fraction: 0.5   # resample when the effective sample size < this x N
   squash: 0.25                 # exponent on the scan likelihood (the seed's fourth root)
+  beam_selection: even         # even (by index) | boxed (SynPF: evenly along a virtual rectangle)
+  boxed_aspect_ratio: 3.0      # boxed: rectangle length / width (more beams down the track)
+  boxed_forward_rad: 0.0       # boxed: the rectangle's long axis in the laser frame, rad
 
 motion:
   model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven)
@@ -26,6 +29,20 @@ motion:
     rot_per_m: 0.02            # rotation sigma per metre travelled, rad/m
     trans_per_sqrt_s: 0.02     # translation sigma floor, m per sqrt(s) of the step
     rot_per_sqrt_s: 0.005      # rotation sigma floor, rad per sqrt(s) of the step
+
+sensor_model:
+  model: beam                  # beam (the seed's model: ray casting, beam_model + ray_casting) | likelihood_field
+  likelihood_field:            # used with model: likelihood_field (no ray casting); z_max = ray_casting.max_range_m
+    z_hit: 0.5
+    z_rand: 0.5
+    sigma_hit_m: 0.2           # Gaussian on the endpoint's distance to the nearest obstacle, m
+    max_dist_m: 2.0            # distances clamp here, m
+    hit_density: normalized    # normalized (Probabilistic Robotics) | nav2 (unnormalised, as nav2_amcl)
+    off_map: max_dist          # endpoints off the map: max_dist | random_only
+    unknown: distance          # endpoints in unknown cells: distance | max_dist | random_only
+    occupied_log: 0.0          # ln penalty (<= 0) for a laser origin in an occupied cell
+    unknown_log: 0.0           # ... in an unknown cell
+    off_map_log: 0.0           # ... off the map
 
 beam_model:
   sigma_hit_m: 0.1             # sigma_hit, m (null: use sigma_hit_cells)
@@ -47,10 +64,10 @@ odometry:
   max_extrapolation_s: 0.1     # longest extrapolation past the last odometry message, s
   max_pending_scans: 400       # most scans that wait for odometry
 
-kld:                           # adaptive particle count while tracking
-  enabled: false
-  min_particles: 500
-  max_particles: 5000
+kld:                           # adaptive particle count while tracking (starts from filter.particles)
+  enabled: true
+  min_particles: 300
+  max_particles: 2000
   epsilon: 0.05                # K-L divergence bound
   quantile_p: 0.99             # 1 - delta
   bin_xy_m: 0.5
@@ -79,6 +96,9 @@ global:                        # global localization (--global) and re-initialis
     bin_theta_deg: 10.0
   reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
   reinit_min_lost_scans: 10    # ... and for at least this many consecutive scans
+  squash: 0.1                  # exponent on the scan likelihood while global (softer: aliased places survive)
+  min_particles: 2000          # fewest particles while global
+  likelihood_field: true       # weigh with sensor_model.likelihood_field while global (false: the tracking sensor)
 
 health:
   explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m

@@ -9,11 +9,15 @@
 
 use serde::Deserialize;
 use sextant::Pose2;
+use sextant::beams::{BeamSelection, BoxedParams};
 use sextant::cluster::BinSize;
 use sextant::filter::{FilterConfig, KldConfig};
 use sextant::health::HealthConfig;
-use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig};
-use sextant::models::{MotionModel, NoiseScaling, OdomDeltaParams, VelocityParams};
+use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig, SensorModel};
+use sextant::models::{
+    HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomDeltaParams, OffMap,
+    PosePenalty, UnknownEndpoint, VelocityParams,
+};
 use sextant::raycast::Backend;
 use sextant_io::SourceConfig;
 use std::path::Path;
@@ -26,6 +30,8 @@ pub struct ConfigFile {
     pub filter: FilterSection,
     /// Motion model.
     pub motion: MotionSection,
+    /// Which sensor model weighs the particles while tracking.
+    pub sensor_model: SensorSection,
     /// Beam sensor model.
     pub beam_model: BeamSection,
     /// Ray casting.
@@ -62,6 +68,22 @@ pub struct FilterSection {
     pub resample_ess_fraction: f64,
     /// Exponent on the scan likelihood. Default 0.25.
     pub squash: f64,
+    /// Which beams: `even` (by index, default) or `boxed` (SynPF's virtual rectangle).
+    pub beam_selection: BeamSelectionKind,
+    /// `boxed`: length / width of the rectangle. Default 3.
+    pub boxed_aspect_ratio: f64,
+    /// `boxed`: the rectangle's long axis in the laser frame, rad. Default 0.
+    pub boxed_forward_rad: f64,
+}
+
+/// Beam selection names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeamSelectionKind {
+    /// Evenly by index.
+    Even,
+    /// Evenly along a virtual rectangle.
+    Boxed,
 }
 
 impl Default for FilterSection {
@@ -72,6 +94,9 @@ impl Default for FilterSection {
             beams: f.beams,
             resample_ess_fraction: f.resample_ess_fraction,
             squash: f.squash,
+            beam_selection: BeamSelectionKind::Even,
+            boxed_aspect_ratio: BoxedParams::default().aspect_ratio,
+            boxed_forward_rad: BoxedParams::default().forward_rad,
         }
     }
 }
@@ -224,6 +249,153 @@ impl Default for BeamSection {
     }
 }
 
+/// Sensor model names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorKind {
+    /// The seed's beam model (ray casting, `beam_model:` and `ray_casting:`).
+    Beam,
+    /// The likelihood field (`sensor_model.likelihood_field:`; no ray casting).
+    LikelihoodField,
+}
+
+/// `sensor_model:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorSection {
+    /// `beam` (default) or `likelihood_field`.
+    pub model: SensorKind,
+    /// Likelihood-field parameters (used with `likelihood_field`).
+    pub likelihood_field: FieldSection,
+}
+
+impl Default for SensorSection {
+    fn default() -> Self {
+        let (model, field) = match LocalizerConfig::default().sensor {
+            SensorModel::Beam => (SensorKind::Beam, LikelihoodFieldParams::default()),
+            SensorModel::LikelihoodField(p) => (SensorKind::LikelihoodField, p),
+        };
+        Self {
+            model,
+            likelihood_field: FieldSection::from_core(field),
+        }
+    }
+}
+
+/// Names of the likelihood field's hit densities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HitDensityKind {
+    /// Normalised Gaussian (Probabilistic Robotics).
+    Normalized,
+    /// nav2_amcl's unnormalised Gaussian.
+    Nav2,
+}
+
+/// Names of what an off-map or unknown endpoint is worth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndpointKind {
+    /// Its distance to the nearest obstacle (unknown cells only).
+    Distance,
+    /// As an endpoint at `max_dist_m`.
+    MaxDist,
+    /// Only the random part.
+    RandomOnly,
+}
+
+/// `sensor_model.likelihood_field:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldSection {
+    /// z_hit. Default 0.5.
+    pub z_hit: f64,
+    /// z_rand. Default 0.5.
+    pub z_rand: f64,
+    /// σ_hit, m. Default 0.2.
+    pub sigma_hit_m: f64,
+    /// Distances clamp here, m. Default 2.
+    pub max_dist_m: f64,
+    /// `normalized` (default) or `nav2`.
+    pub hit_density: HitDensityKind,
+    /// Endpoints off the map: `max_dist` (default) or `random_only`.
+    pub off_map: EndpointKind,
+    /// Endpoints in unknown cells: `distance` (default), `max_dist` or `random_only`.
+    pub unknown: EndpointKind,
+    /// ln penalty (<= 0) for a laser origin in an occupied cell. Default 0.
+    pub occupied_log: f64,
+    /// ln penalty (<= 0) for a laser origin in an unknown cell. Default 0.
+    pub unknown_log: f64,
+    /// ln penalty (<= 0) for a laser origin off the map. Default 0.
+    pub off_map_log: f64,
+}
+
+impl Default for FieldSection {
+    fn default() -> Self {
+        Self::from_core(LikelihoodFieldParams::default())
+    }
+}
+
+impl FieldSection {
+    fn from_core(p: LikelihoodFieldParams) -> Self {
+        Self {
+            z_hit: p.z_hit,
+            z_rand: p.z_rand,
+            sigma_hit_m: p.sigma_hit_m,
+            max_dist_m: p.max_dist_m,
+            hit_density: match p.hit_density {
+                HitDensity::Normalized => HitDensityKind::Normalized,
+                HitDensity::Nav2 => HitDensityKind::Nav2,
+            },
+            off_map: match p.off_map {
+                OffMap::MaxDist => EndpointKind::MaxDist,
+                OffMap::RandomOnly => EndpointKind::RandomOnly,
+            },
+            unknown: match p.unknown {
+                UnknownEndpoint::Distance => EndpointKind::Distance,
+                UnknownEndpoint::MaxDist => EndpointKind::MaxDist,
+                UnknownEndpoint::RandomOnly => EndpointKind::RandomOnly,
+            },
+            occupied_log: p.pose_penalty.occupied_log,
+            unknown_log: p.pose_penalty.unknown_log,
+            off_map_log: p.pose_penalty.off_map_log,
+        }
+    }
+
+    fn to_core(&self) -> anyhow::Result<LikelihoodFieldParams> {
+        Ok(LikelihoodFieldParams {
+            z_hit: self.z_hit,
+            z_rand: self.z_rand,
+            sigma_hit_m: self.sigma_hit_m,
+            max_dist_m: self.max_dist_m,
+            // The localizer uses its own `ray_casting.max_range_m` as z_max.
+            max_range_m: LikelihoodFieldParams::default().max_range_m,
+            hit_density: match self.hit_density {
+                HitDensityKind::Normalized => HitDensity::Normalized,
+                HitDensityKind::Nav2 => HitDensity::Nav2,
+            },
+            off_map: match self.off_map {
+                EndpointKind::MaxDist => OffMap::MaxDist,
+                EndpointKind::RandomOnly => OffMap::RandomOnly,
+                EndpointKind::Distance => anyhow::bail!(
+                    "config sensor_model.likelihood_field.off_map: `distance` has no meaning off \
+                     the map (expected max_dist or random_only)"
+                ),
+            },
+            unknown: match self.unknown {
+                EndpointKind::Distance => UnknownEndpoint::Distance,
+                EndpointKind::MaxDist => UnknownEndpoint::MaxDist,
+                EndpointKind::RandomOnly => UnknownEndpoint::RandomOnly,
+            },
+            pose_penalty: PosePenalty {
+                occupied_log: self.occupied_log,
+                unknown_log: self.unknown_log,
+                off_map_log: self.off_map_log,
+            },
+        })
+    }
+}
+
 /// `ray_casting:`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -287,12 +459,12 @@ impl Default for OdometrySection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct KldSection {
-    /// Adaptive count in tracking. Default false (fixed `filter.particles`); ignored
+    /// Adaptive count in tracking. Default true (false: a fixed `filter.particles`); ignored
     /// under `global:`.
     pub enabled: bool,
-    /// Fewest particles. Default 500.
+    /// Fewest particles. Default 300 (500 under `global:`).
     pub min_particles: usize,
-    /// Most particles. Default 5000.
+    /// Most particles. Default 2000 (60000 under `global:`).
     pub max_particles: usize,
     /// ε, K-L bound. Default 0.05.
     pub epsilon: f64,
@@ -401,6 +573,13 @@ pub struct GlobalSection {
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
     pub reinit_min_lost_scans: usize,
+    /// Squash exponent while global. Default 0.1.
+    pub squash: f64,
+    /// Fewest particles while global. Default 2000.
+    pub min_particles: usize,
+    /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global.
+    /// Default true; false keeps the tracking sensor throughout.
+    pub likelihood_field: bool,
 }
 
 impl Default for GlobalSection {
@@ -411,6 +590,9 @@ impl Default for GlobalSection {
             kld: KldSection::from_core(g.kld, true),
             reinit_after_lost_s: g.reinit_after_lost_s,
             reinit_min_lost_scans: g.reinit_min_lost_scans,
+            squash: g.squash,
+            min_particles: g.min_particles,
+            likelihood_field: g.likelihood_field.is_some(),
         }
     }
 }
@@ -612,6 +794,19 @@ impl ConfigFile {
                 resample_ess_fraction: self.filter.resample_ess_fraction,
                 squash: self.filter.squash,
             },
+            beam_selection: match self.filter.beam_selection {
+                BeamSelectionKind::Even => BeamSelection::EvenStride,
+                BeamSelectionKind::Boxed => BeamSelection::Boxed(BoxedParams {
+                    aspect_ratio: self.filter.boxed_aspect_ratio,
+                    forward_rad: self.filter.boxed_forward_rad,
+                }),
+            },
+            sensor: match self.sensor_model.model {
+                SensorKind::Beam => SensorModel::Beam,
+                SensorKind::LikelihoodField => {
+                    SensorModel::LikelihoodField(self.sensor_model.likelihood_field.to_core()?)
+                }
+            },
             motion,
             beam: sextant::models::BeamModelParams {
                 sigma_hit_cells: b.sigma_hit_cells,
@@ -645,9 +840,13 @@ impl ConfigFile {
                 kld: self.global.kld.to_core(),
                 reinit_after_lost_s: self.global.reinit_after_lost_s,
                 reinit_min_lost_scans: self.global.reinit_min_lost_scans,
-                // Not in the YAML yet: the global squash, KLD floor and likelihood field
-                // keep their defaults (see GlobalConfig).
-                ..GlobalConfig::default()
+                squash: self.global.squash,
+                min_particles: self.global.min_particles,
+                likelihood_field: if self.global.likelihood_field {
+                    Some(self.sensor_model.likelihood_field.to_core()?)
+                } else {
+                    None
+                },
             },
             health: HealthConfig {
                 explain_tolerance_m: h.explain_tolerance_m,
@@ -663,9 +862,6 @@ impl ConfigFile {
                 lost_fraction: h.lost_fraction,
                 smoothing: h.smoothing,
             },
-            // Not in the YAML yet: beam selection and the tracking sensor model keep their
-            // defaults (even stride, the seed's beam model).
-            ..LocalizerConfig::default()
         };
         let s = &self.source;
         Ok(Settings {
@@ -742,5 +938,46 @@ mod tests {
         assert_eq!(s.localizer.base_from_laser.x, 0.27);
         assert_eq!(s.source.scan_topic, "/front/scan");
         assert_eq!(s.localizer.filter.beams, 61);
+    }
+
+    #[test]
+    fn sensor_model_beam_selection_and_global_keys_reach_the_library() {
+        let s = ConfigFile::parse(
+            "sensor_model:\n  model: likelihood_field\n  likelihood_field:\n    sigma_hit_m: 0.1\n    \
+             hit_density: nav2\n    unknown: random_only\n    occupied_log: -4.6\n\
+             filter:\n  beam_selection: boxed\n  boxed_aspect_ratio: 2.5\n\
+             global:\n  squash: 0.03\n  min_particles: 20000\n  likelihood_field: false\n",
+        )
+        .unwrap()
+        .settings()
+        .unwrap();
+        let SensorModel::LikelihoodField(f) = s.localizer.sensor else {
+            panic!(
+                "expected the likelihood field, got {:?}",
+                s.localizer.sensor
+            )
+        };
+        assert_eq!(f.sigma_hit_m, 0.1);
+        assert_eq!(f.hit_density, HitDensity::Nav2);
+        assert_eq!(f.unknown, UnknownEndpoint::RandomOnly);
+        assert_eq!(f.off_map, OffMap::MaxDist);
+        assert_eq!(f.pose_penalty.occupied_log, -4.6);
+        assert_eq!(f.z_hit, 0.5);
+        assert_eq!(
+            s.localizer.beam_selection,
+            BeamSelection::Boxed(BoxedParams {
+                aspect_ratio: 2.5,
+                forward_rad: 0.0
+            })
+        );
+        assert_eq!(s.localizer.global.squash, 0.03);
+        assert_eq!(s.localizer.global.min_particles, 20000);
+        assert!(s.localizer.global.likelihood_field.is_none());
+        // `distance` has no meaning off the map: a clear error, not a silent default.
+        let e = ConfigFile::parse("sensor_model:\n  likelihood_field:\n    off_map: distance\n")
+            .unwrap()
+            .settings()
+            .unwrap_err();
+        assert!(e.to_string().contains("off_map"), "{e}");
     }
 }

@@ -488,7 +488,13 @@ fn global_localization_converges_and_shrinks() {
     assert!(errs[c].0 <= 5.0, "converged only at {} s", errs[c].0);
     let last = results.last().unwrap();
     assert!(!last.report.global, "the global phase ended");
-    assert_eq!(last.report.particles, 1000, "back to the tracking count");
+    // Back to the tracking count: KLD-sampling within the tracking bounds (the default).
+    let kld = config.kld.expect("tracking KLD is on by default");
+    assert!(
+        (kld.min_particles..=kld.max_particles).contains(&last.report.particles),
+        "back to the tracking bounds: {} particles",
+        last.report.particles
+    );
     assert_eq!(last.health.state, sextant::health::HealthState::Converged);
 }
 

@@ -21,7 +21,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde_json::json;
 use sextant::localizer::{Localizer, LocalizerConfig, ScanResult};
-use sextant::{FilterConfig, OccupancyGrid, Point2, Recording};
+use sextant::{OccupancyGrid, Point2, Recording};
 use sextant_eval::{EvalRow, MetricsConfig};
 use sextant_sim::{KidnapConfig, OdometryConfig, RouteConfig, SimConfig, StopCondition};
 use std::path::{Path, PathBuf};
@@ -55,12 +55,15 @@ pub struct ExperimentArgs {
     /// Write the results as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Tracking particles.
-    #[arg(long, default_value_t = 1000)]
-    pub particles: usize,
-    /// Particles of a global (re-)initialisation.
-    #[arg(long, default_value_t = 60_000)]
-    pub global_particles: usize,
+    /// Sextant YAML config for the localizer (default: the library defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Tracking particles (default: the config's).
+    #[arg(long)]
+    pub particles: Option<usize>,
+    /// Particles of a global (re-)initialisation (default: the config's).
+    #[arg(long)]
+    pub global_particles: Option<usize>,
     /// Kidnap time, seconds from the start.
     #[arg(long, default_value_t = 6.0)]
     pub kidnap_at: f64,
@@ -140,6 +143,18 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.runs > 0, "--runs must be > 0");
     let s = setup(&args.map)?;
+    let mut base = match &args.config {
+        Some(path) => crate::config::ConfigFile::load(path)?.settings()?.localizer,
+        None => LocalizerConfig::default(),
+    };
+    if let Some(n) = args.particles {
+        base.filter.particles = n;
+    }
+    if let Some(n) = args.global_particles {
+        base.global.particles = n;
+        base.global.kld.max_particles = n;
+    }
+    let particles = base.filter.particles;
     let length_m: f64 = s
         .path
         .iter()
@@ -184,16 +199,10 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         let out = sextant_sim::simulate(&s.grid, &s.path, &sim, seed)?;
         let rec = &out.recording;
         let init = rec.initial_pose.context("no initial pose")?;
-        let mut config = LocalizerConfig {
-            filter: FilterConfig {
-                particles: args.particles,
-                ..Default::default()
-            },
+        let config = LocalizerConfig {
             base_from_laser: rec.base_from_laser,
-            ..Default::default()
+            ..base
         };
-        config.global.particles = args.global_particles;
-        config.global.kld.max_particles = args.global_particles;
         let mut loc = Localizer::new(&s.grid, config, pipeline::localizer_seed(seed))?;
         match args.kind {
             Kind::Global => loc.initialize_global(init.stamp),
@@ -219,7 +228,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
                 counters: *loc.counters(),
             };
             let info = sextant_eval::RunInfo {
-                particles: args.particles,
+                particles,
                 beams: 61,
                 seed,
             };
@@ -267,7 +276,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
                 let m = sextant_eval::Metrics::compute(
                     &rows,
                     sextant_eval::RunInfo {
-                        particles: args.particles,
+                        particles,
                         beams: 61,
                         seed,
                     },
@@ -291,8 +300,8 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         "median_time_s": if args.kind == Kind::Slip { None } else { median(times.clone()) },
         "median_ate_rmse_m": if args.kind == Kind::Slip { median(times.clone()) } else { None },
         "lost_detected_rate": if args.kind == Kind::Kidnap { Some(lost_detected as f64 / n) } else { None },
-        "particles": args.particles,
-        "global_particles": args.global_particles,
+        "particles": particles,
+        "global_particles": base.global.particles,
         "per_run": per_run,
     });
     println!("| experiment | map | runs | success_rate | median | lost_detected_rate |");
