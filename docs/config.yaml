@@ -13,7 +13,7 @@ filter:
   boxed_forward_rad: 0.0       # boxed: the rectangle's long axis in the laser frame, rad
 
 motion:
-  model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven)
+  model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven) | diff | omni (nav2) | speed_aware (TUM/SynPF)
   velocity:
     sigma_v_mps: 0.05          # speed noise, m/s per sqrt(s) (per message with per_message)
     sigma_v_frac: 0.05         # extra speed noise, fraction of |v|
@@ -29,6 +29,21 @@ motion:
     rot_per_m: 0.02            # rotation sigma per metre travelled, rad/m
     trans_per_sqrt_s: 0.02     # translation sigma floor, m per sqrt(s) of the step
     rot_per_sqrt_s: 0.005      # rotation sigma floor, rad per sqrt(s) of the step
+  alphas:                      # diff and omni: nav2's alpha1-alpha5, coefficients of variances
+    alpha1: 0.2                # rotation from rotation, rad^2/rad^2
+    alpha2: 0.2                # rotation from translation, rad^2/m^2
+    alpha3: 0.2                # translation from translation, m^2/m^2
+    alpha4: 0.2                # translation from rotation, m^2/rad^2
+    alpha5: 0.2                # omni: strafe from translation, m^2/m^2
+  speed_aware:                 # heading sigma a1|drot| + a2/max(dtrans, lambda); translation sigma a3 dtrans + a4(|drot1|+|drot2|)
+    alpha1: 0.5                # rad/rad
+    alpha2: 0.015              # rad m
+    alpha3: 1.0                # m/m
+    alpha4: 0.1                # m/rad
+    lambda_m: 0.1
+    min_trans_m: 0.01          # below this translation the alpha2 term is off, m
+    trans_bias_frac: 0.0
+    reverse_noise_scale: 1.0
 
 sensor_model:
   model: beam                  # beam (the seed's model: ray casting, beam_model + ray_casting) | likelihood_field

@@ -15,8 +15,8 @@ use sextant::filter::{FilterConfig, KldConfig};
 use sextant::health::HealthConfig;
 use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig, SensorModel};
 use sextant::models::{
-    HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomDeltaParams, OffMap,
-    PosePenalty, UnknownEndpoint, VelocityParams,
+    HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomAlphas, OdomDeltaParams,
+    OffMap, PosePenalty, SpeedAwareParams, UnknownEndpoint, VelocityParams,
 };
 use sextant::raycast::Backend;
 use sextant_io::SourceConfig;
@@ -109,6 +109,12 @@ pub enum MotionKind {
     Velocity,
     /// The odometry-delta model.
     OdomDelta,
+    /// nav2's differential model (α1–α4, reverse folded).
+    Diff,
+    /// nav2's omni model (α1–α5).
+    Omni,
+    /// The TUM/SynPF speed-aware model.
+    SpeedAware,
 }
 
 /// Noise scaling names.
@@ -125,24 +131,111 @@ pub enum ScalingKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotionSection {
-    /// `odom_delta` (default) or `velocity`.
+    /// `odom_delta` (default), `velocity`, `diff`, `omni` or `speed_aware`.
     pub model: MotionKind,
     /// Velocity model parameters.
     pub velocity: VelocitySection,
     /// Odometry-delta model parameters.
     pub odom_delta: OdomDeltaSection,
+    /// α1–α5 of the `diff` and `omni` models (nav2 semantics: coefficients of variances).
+    pub alphas: AlphasSection,
+    /// Speed-aware model parameters.
+    pub speed_aware: SpeedAwareSection,
+}
+
+/// `motion.alphas:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AlphasSection {
+    /// α1: rotation noise from rotation, rad²/rad². Default 0.2.
+    pub alpha1: f64,
+    /// α2: rotation noise from translation, rad²/m². Default 0.2.
+    pub alpha2: f64,
+    /// α3: translation noise from translation, m²/m². Default 0.2.
+    pub alpha3: f64,
+    /// α4: translation noise from rotation, m²/rad². Default 0.2.
+    pub alpha4: f64,
+    /// α5: strafe noise from translation (omni), m²/m². Default 0.2.
+    pub alpha5: f64,
+}
+
+impl Default for AlphasSection {
+    fn default() -> Self {
+        let a = OdomAlphas::default();
+        Self {
+            alpha1: a.alpha1,
+            alpha2: a.alpha2,
+            alpha3: a.alpha3,
+            alpha4: a.alpha4,
+            alpha5: a.alpha5,
+        }
+    }
+}
+
+impl AlphasSection {
+    fn to_core(&self) -> OdomAlphas {
+        OdomAlphas {
+            alpha1: self.alpha1,
+            alpha2: self.alpha2,
+            alpha3: self.alpha3,
+            alpha4: self.alpha4,
+            alpha5: self.alpha5,
+        }
+    }
+}
+
+/// `motion.speed_aware:`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpeedAwareSection {
+    /// Heading noise per radian turned, rad/rad. Default 0.5.
+    pub alpha1: f64,
+    /// Heading noise α2 / max(δtrans, λ), rad·m. Default 0.015.
+    pub alpha2: f64,
+    /// Translation noise per metre, m/m. Default 1.0.
+    pub alpha3: f64,
+    /// Translation noise per radian turned, m/rad. Default 0.1.
+    pub alpha4: f64,
+    /// λ, m. Default 0.1.
+    pub lambda_m: f64,
+    /// Below this translation the heading term is off, m. Default 0.01.
+    pub min_trans_m: f64,
+    /// Translation bias as a fraction of the noise. Default 0.
+    pub trans_bias_frac: f64,
+    /// Noise scale when reversing. Default 1.
+    pub reverse_noise_scale: f64,
+}
+
+impl Default for SpeedAwareSection {
+    fn default() -> Self {
+        let p = SpeedAwareParams::default();
+        Self {
+            alpha1: p.alpha1,
+            alpha2: p.alpha2,
+            alpha3: p.alpha3,
+            alpha4: p.alpha4,
+            lambda_m: p.lambda_m,
+            min_trans_m: p.min_trans_m,
+            trans_bias_frac: p.trans_bias_frac,
+            reverse_noise_scale: p.reverse_noise_scale,
+        }
+    }
 }
 
 impl Default for MotionSection {
     fn default() -> Self {
         Self {
-            model: if matches!(LocalizerConfig::default().motion, MotionModel::OdomDelta(_)) {
-                MotionKind::OdomDelta
-            } else {
-                MotionKind::Velocity
+            model: match LocalizerConfig::default().motion {
+                MotionModel::Velocity(_) => MotionKind::Velocity,
+                MotionModel::OdomDelta(_) => MotionKind::OdomDelta,
+                MotionModel::Differential(_) => MotionKind::Diff,
+                MotionModel::Omni(_) => MotionKind::Omni,
+                MotionModel::SpeedAware(_) => MotionKind::SpeedAware,
             },
             velocity: VelocitySection::default(),
             odom_delta: OdomDeltaSection::default(),
+            alphas: AlphasSection::default(),
+            speed_aware: SpeedAwareSection::default(),
         }
     }
 }
@@ -784,6 +877,21 @@ impl ConfigFile {
                 trans_per_sqrt_s: o.trans_per_sqrt_s,
                 rot_per_sqrt_s: o.rot_per_sqrt_s,
             }),
+            MotionKind::Diff => MotionModel::Differential(self.motion.alphas.to_core()),
+            MotionKind::Omni => MotionModel::Omni(self.motion.alphas.to_core()),
+            MotionKind::SpeedAware => {
+                let p = &self.motion.speed_aware;
+                MotionModel::SpeedAware(SpeedAwareParams {
+                    alpha1: p.alpha1,
+                    alpha2: p.alpha2,
+                    alpha3: p.alpha3,
+                    alpha4: p.alpha4,
+                    lambda_m: p.lambda_m,
+                    min_trans_m: p.min_trans_m,
+                    trans_bias_frac: p.trans_bias_frac,
+                    reverse_noise_scale: p.reverse_noise_scale,
+                })
+            }
         };
         let b = &self.beam_model;
         let h = &self.health;
@@ -909,6 +1017,33 @@ mod tests {
         assert_eq!(s.localizer, LocalizerConfig::default());
         assert_eq!(s.source, SourceConfig::default());
         assert_eq!(s.init_sigma, [0.1, 0.1, 0.05]);
+    }
+
+    #[test]
+    fn documented_motion_parameters_are_the_defaults() {
+        let text = include_str!("../../../docs/config.yaml");
+        let with = |model: &str| {
+            let t = text.replacen("model: odom_delta", &format!("model: {model}"), 1);
+            ConfigFile::parse(&t)
+                .unwrap()
+                .settings()
+                .unwrap()
+                .localizer
+                .motion
+        };
+        assert_eq!(
+            with("diff"),
+            MotionModel::Differential(OdomAlphas::default())
+        );
+        assert_eq!(with("omni"), MotionModel::Omni(OdomAlphas::default()));
+        assert_eq!(
+            with("speed_aware"),
+            MotionModel::SpeedAware(SpeedAwareParams::default())
+        );
+        assert_eq!(
+            with("velocity"),
+            MotionModel::Velocity(VelocityParams::default())
+        );
     }
 
     #[test]
