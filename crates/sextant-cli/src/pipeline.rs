@@ -71,6 +71,17 @@ pub fn localize(
     })
 }
 
+/// The particle count a run reports: the median over its scans (KLD-sampling varies it);
+/// `fallback` when there is no scan.
+pub fn median_particles(results: &[ScanResult], fallback: usize) -> usize {
+    let mut n: Vec<usize> = results.iter().map(|r| r.report.particles).collect();
+    if n.is_empty() {
+        return fallback;
+    }
+    n.sort_unstable();
+    n[n.len() / 2]
+}
+
 /// Truth at each result's stamp (exact stamp match, as the simulator writes it).
 pub fn truth_by_stamp(results: &[ScanResult], truth: &[StampedPose]) -> Vec<Option<Pose2>> {
     let map: std::collections::HashMap<Stamp, Pose2> =

@@ -135,7 +135,7 @@ pub struct Metrics {
     pub mean_update_ms: Option<f64>,
     /// Nearest-rank 99th percentile of the update time, ms; null when none is known.
     pub p99_update_ms: Option<f64>,
-    /// Particles (the configured maximum).
+    /// Particles: the median count over the scans (KLD-sampling varies it).
     pub particles: usize,
     /// Beams per scan.
     pub beams: usize,

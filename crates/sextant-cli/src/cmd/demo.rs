@@ -21,7 +21,7 @@ pub struct DemoArgs {
     /// Seed of the track, the simulation and the filter.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Particles.
+    /// Particles at the start (tracking KLD-sampling then adapts the count, 300–2000).
     #[arg(long, default_value_t = 1000)]
     pub particles: usize,
     /// Beams used per scan.
@@ -94,7 +94,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     sextant_io::save_map(&track.grid, &map_dir.join("track.yaml"))?;
     sextant_sim::write_centerline_csv(&map_dir.join("track_centerline.csv"), &track.centerline)?;
     let info = RunInfo {
-        particles: args.particles,
+        particles: pipeline::median_particles(&run.results, args.particles),
         beams: args.beams,
         seed: args.seed,
     };

@@ -297,7 +297,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         None => None,
     };
     let info = RunInfo {
-        particles: config.filter.particles,
+        particles: pipeline::median_particles(&run.results, config.filter.particles),
         beams: config.filter.beams,
         seed: args.seed,
     };
