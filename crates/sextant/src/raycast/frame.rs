@@ -19,8 +19,10 @@ use crate::map::GridGeometry;
 use rayon::prelude::*;
 use std::f64::consts::TAU;
 
-/// Poses per parallel work item in batched casts.
-pub const BATCH_CHUNK: usize = 64;
+/// Poses per parallel work item in batched casts. 16: a tracking cloud of 300 (KLD's floor)
+/// splits into 19 items, so two threads stay balanced (64 gave 5 items, 3 + 2: the
+/// 90 s Spielberg bag ran 13 % slower).
+pub const BATCH_CHUNK: usize = 16;
 
 /// One ray in the grid frame.
 #[derive(Debug, Clone, Copy)]
