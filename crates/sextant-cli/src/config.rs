@@ -695,6 +695,23 @@ impl ConfigFile {
     }
 }
 
+/// Reads the config of a run: Sextant's YAML, or a nav2 amcl parameter file (recognised
+/// by `ros__parameters`; see `crate::nav2_params`), whose unused parameters are printed
+/// as warnings.
+pub fn load_settings(path: &Path) -> anyhow::Result<Settings> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("reading config {}: {e}", path.display()))?;
+    if crate::nav2_params::is_nav2(&text) {
+        let c = crate::nav2_params::parse(&text)
+            .map_err(|e| anyhow::anyhow!("config {}: {e}", path.display()))?;
+        for w in &c.ignored {
+            eprintln!("warning: {}: ignored nav2 parameter {w}", path.display());
+        }
+        return Ok(c.settings);
+    }
+    ConfigFile::load(path)?.settings()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -2,6 +2,7 @@
 
 mod cmd;
 mod config;
+mod nav2_params;
 mod pipeline;
 
 use clap::{Parser, Subcommand};
@@ -33,6 +34,8 @@ enum Command {
     Experiment(cmd::experiment::ExperimentArgs),
     /// Localize a recording (rosbag2, MCAP, ROS 1 bag, CARMEN log) on a map.
     Localize(cmd::localize::LocalizeArgs),
+    /// The live ROS 2 node: a drop-in for nav2_amcl (pure-Rust DDS).
+    Ros(cmd::ros::RosArgs),
     /// Score an estimated trajectory against a truth trajectory (TUM files).
     Eval(cmd::eval::EvalArgs),
 }
@@ -72,6 +75,7 @@ fn main() -> std::process::ExitCode {
         Command::Experiment(a) => cmd::experiment::run(a),
         Command::Localize(a) => cmd::localize::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Ros(a) => cmd::ros::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -89,16 +89,15 @@ enum Start {
 /// Runs the command.
 pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
     let started = Instant::now();
-    let file = match &args.config {
-        Some(p) => ConfigFile::load(p)?,
-        None => ConfigFile::default(),
-    };
     let Settings {
         localizer: mut config,
         base_from_laser_set,
         source,
         init_sigma,
-    } = file.settings()?;
+    } = match &args.config {
+        Some(p) => crate::config::load_settings(p)?,
+        None => ConfigFile::default().settings()?,
+    };
     let init_sigma = match &args.init_sigma {
         Some(s) => parse_triple(s, "--init-sigma")?,
         None => init_sigma,

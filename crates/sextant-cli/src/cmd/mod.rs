@@ -8,4 +8,5 @@ pub mod localize;
 pub mod map_generate;
 pub mod map_info;
 pub mod model_table;
+pub mod ros;
 pub mod simulate;
