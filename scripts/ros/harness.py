@@ -513,7 +513,19 @@ def run(args):
         p = start_peer(args.start, args.end, 0.0)
         dur = min(args.end, (bag_msgs[-1][0] - t0) * 1e-9) - args.start
         out = wait_peer(p, dur / args.rate + 60)
-        time.sleep(2.0)
+        # A node slower than the pace works off its queue: wait until every scan has its
+        # pose or none came for 5 s (bounded).
+        deadline, last_n, last_change = time.monotonic() + 120, -1, time.monotonic()
+        while time.monotonic() < deadline:
+            n = len(listener.snapshot()[0])
+            if n >= len(bag_scans):
+                break
+            if n != last_n:
+                last_n, last_change = n, time.monotonic()
+            elif time.monotonic() - last_change > 5.0:
+                break
+            time.sleep(0.2)
+        time.sleep(1.0)
         poses, tfs, health, clouds = listener.snapshot()
         results["peer"] = out.strip()
         stamps = [s for s, _, _ in poses]

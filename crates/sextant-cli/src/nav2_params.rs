@@ -186,10 +186,10 @@ pub fn parse(text: &str) -> Result<Nav2Config, String> {
     if let Some(b) = count("laser_max_beams")? {
         l.filter.beams = b.max(1);
     }
-    if let Some(r) = num("laser_max_range")? {
-        if r > 0.0 {
-            l.max_range_m = r;
-        }
+    if let Some(r) = num("laser_max_range")?
+        && r > 0.0
+    {
+        l.max_range_m = r;
     }
     if let Some(r) = num("laser_min_range")?
         && r > 0.0

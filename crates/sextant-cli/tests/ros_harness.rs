@@ -7,7 +7,13 @@
 //! fails): DDS discovery multicasts on every interface, and no DDS traffic may reach the
 //! machine's real network. The whole run is bounded in time.
 //!
-//! On the Spielberg bag at real-time pace (90 s) with 2000 particles: no scan dropped,
+//! CI plays the whole Spielberg bag (90 s) at real-time pace with 300 particles and a
+//! 40-scan queue (1 s; the node's default is 4), so that the checks hold on a shared
+//! 2-core machine with the test profile's debug assertions; the default queue and the
+//! latency at 2000 and 10 000 particles are measured by scripts/acceptance/ros_latency.sh
+//! on a release build.
+//!
+//! Checked: no scan dropped,
 //! one /amcl_pose per scan, each within 1 mm of `sextant localize`'s pose for the same
 //! scan and seed, map→odom consistent with the bag's odometry, /initialpose moves the
 //! estimate, the global-localization service spreads the cloud, and a killed and
@@ -75,7 +81,7 @@ fn node_answers_a_cyclone_peer_like_sextant_localize() {
     let map = data.join("maps/racetrack_Spielberg/Spielberg_map.yaml");
     let tmp = tempfile::tempdir().unwrap();
     let config = tmp.path().join("node.yaml");
-    std::fs::write(&config, "filter:\n  particles: 2000\n").unwrap();
+    std::fs::write(&config, "filter:\n  particles: 300\n").unwrap();
     let sextant = env!("CARGO_BIN_EXE_sextant");
     let s = |p: &Path| p.to_str().unwrap().to_string();
 
@@ -113,15 +119,15 @@ fn node_answers_a_cyclone_peer_like_sextant_localize() {
         ])
         .args(["--expected", &s(&expected.join("estimate.tum"))])
         .args(["--truth", &s(&seq.join("truth.tum"))])
+        .args(["--config", &s(&config), "--particles", "300", "--seed", "7"])
         .args([
-            "--config",
-            &s(&config),
-            "--particles",
-            "2000",
-            "--seed",
-            "7",
+            "--scan-queue",
+            "40",
+            "--domain",
+            "77",
+            "--out",
+            &s(&harness_out),
         ])
-        .args(["--domain", "77", "--out", &s(&harness_out)])
         .stdout(Stdio::inherit())
         .stderr(Stdio::inherit())
         .spawn()

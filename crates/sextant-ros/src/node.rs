@@ -376,7 +376,7 @@ pub fn run(
             let mut s = std::pin::pin!(odom_s.async_stream());
             while let Some(r) = s.next().await {
                 if let Ok((m, _)) = r {
-                    inbox.push(Input::Odom(m));
+                    inbox.push(Input::Odom(Box::new(m)));
                 }
             }
         })
@@ -400,7 +400,7 @@ pub fn run(
             let mut s = std::pin::pin!(init_s.async_stream());
             while let Some(r) = s.next().await {
                 if let Ok((m, _)) = r {
-                    inbox.push(Input::InitialPose(m));
+                    inbox.push(Input::InitialPose(Box::new(m)));
                 }
             }
         })
@@ -446,4 +446,63 @@ pub fn run(
     inbox.push(Input::Shutdown);
     let _ = worker.join();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let pairs: Vec<(String, String)> = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |k| pairs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone())
+    }
+
+    #[test]
+    fn discovery_follows_ros_environment_variables() {
+        let d = Discovery::from_env(env(&[])).unwrap();
+        assert_eq!((d.domain_id, d.localhost_only), (0, false));
+        assert_eq!(d.services, ServiceKind::Enhanced);
+        let d = Discovery::from_env(env(&[
+            ("ROS_DOMAIN_ID", "42"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "localhost"),
+            ("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp"),
+        ]))
+        .unwrap();
+        assert_eq!((d.domain_id, d.localhost_only), (42, true));
+        assert_eq!(d.services, ServiceKind::Cyclone);
+        // Humble's variable; Jazzy's takes precedence when both are set.
+        assert!(
+            Discovery::from_env(env(&[("ROS_LOCALHOST_ONLY", "1")]))
+                .unwrap()
+                .localhost_only
+        );
+        assert!(
+            !Discovery::from_env(env(&[
+                ("ROS_LOCALHOST_ONLY", "1"),
+                ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+            ]))
+            .unwrap()
+            .localhost_only
+        );
+        for (k, v) in [
+            ("ROS_DOMAIN_ID", "300"),
+            ("ROS_DOMAIN_ID", "x"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN"),
+        ] {
+            let e = Discovery::from_env(env(&[(k, v)])).unwrap_err();
+            assert!(e.to_string().contains(k), "{e}");
+        }
+    }
+
+    #[test]
+    fn topic_names_absolute_and_relative() {
+        assert!(ros_name("/scan").is_ok());
+        assert!(ros_name("scan").is_ok());
+        assert!(ros_name("/pf/pose/odom").is_ok());
+        assert!(ros_name("/sextant/health").is_ok());
+        assert!(ros_name("/bad topic").is_err());
+    }
 }

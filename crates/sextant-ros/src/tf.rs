@@ -127,7 +127,7 @@ mod tests {
     fn chains_compose_and_invert() {
         let mut tree = TfTree::default();
         tree.insert("base_link", "mount", t(Pose2::new(0.2, 0.0, 0.0)));
-        tree.insert("laser", "mount", t(Pose2::new(0.0, 0.1, 0.0)).clone());
+        tree.insert("laser", "mount", t(Pose2::new(0.0, 0.1, 0.0)));
         let c = tree.chain("base_link", "laser").unwrap();
         // base_from_laser = base_from_mount * inverse(laser_from_mount).
         assert!((c.base_from_frame.x - 0.2).abs() < 1e-12);

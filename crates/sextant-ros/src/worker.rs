@@ -37,11 +37,11 @@ pub enum Input {
     /// A scan and when it was received.
     Scan(LaserScanMsg, Instant),
     /// Odometry.
-    Odom(OdometryMsg),
+    Odom(Box<OdometryMsg>),
     /// Transforms; `true` for /tf_static.
     Tf(Vec<TransformStamped>, bool),
     /// /initialpose.
-    InitialPose(PoseWithCovarianceStamped),
+    InitialPose(Box<PoseWithCovarianceStamped>),
     /// The reinitialize_global_localization service.
     GlobalLocalization,
     /// The request_nomotion_update service.
@@ -460,7 +460,7 @@ impl<O: Outputs> Worker<O> {
         self.on_odometry(odom);
     }
 
-    fn on_initial_pose(&mut self, msg: PoseWithCovarianceStamped) {
+    fn on_initial_pose(&mut self, msg: Box<PoseWithCovarianceStamped>) {
         let frame = msg.header.frame();
         if !frame.is_empty() && frame != self.config.frames.map {
             self.counters.rejected += 1;
@@ -830,7 +830,7 @@ impl<O: Outputs> Worker<O> {
         // (re)initialisation, so that a viewer sees the spread at once.
         if last_of_batch
             && every > 0
-            && (self.cloud_due || self.counters.poses % every as u64 == 0)
+            && (self.cloud_due || self.counters.poses.is_multiple_of(every as u64))
             && let Some(loc) = &self.loc
         {
             self.cloud_due = false;

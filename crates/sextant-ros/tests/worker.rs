@@ -49,7 +49,9 @@ fn init() -> (Pose2, [f64; 3]) {
 
 fn cdr<T: serde::de::DeserializeOwned>(data: &[u8]) -> T {
     assert_eq!(&data[..2], &[0, 1], "CDR little endian");
-    cdr_encoding::deserialize_from_little_endian(&data[4..]).expect("the bag's CDR decodes")
+    cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..])
+        .expect("the bag's CDR decodes")
+        .0
 }
 
 /// The bag's messages as the node receives them: (stamp, input).
@@ -66,7 +68,7 @@ fn bag_inputs() -> Vec<(i64, Input)> {
             }
             "/odom" => {
                 let o: OdometryMsg = cdr(&m.data);
-                out.push((o.header.stamp.nanos(), Input::Odom(o)));
+                out.push((o.header.stamp.nanos(), Input::Odom(Box::new(o))));
             }
             "/tf_static" => {
                 let t: TfMessage = cdr(&m.data);
@@ -148,7 +150,7 @@ fn initial_pose_msg(stamp_ns: i64) -> Input {
     cov[0] = s[0] * s[0];
     cov[7] = s[1] * s[1];
     cov[35] = s[2] * s[2];
-    Input::InitialPose(PoseWithCovarianceStamped {
+    Input::InitialPose(Box::new(PoseWithCovarianceStamped {
         header: Header {
             stamp: Time::from_nanos(stamp_ns),
             frame_id: "map".into(),
@@ -157,7 +159,7 @@ fn initial_pose_msg(stamp_ns: i64) -> Input {
             pose: Pose::from_pose2(p),
             covariance: Covariance6(cov),
         },
-    })
+    }))
 }
 
 /// Runs the worker on `inputs` in the given order; the initial pose goes first.
@@ -395,4 +397,63 @@ mod erased {
             cdr_encoding::to_vec::<T, byteorder::LittleEndian>(self).unwrap()
         }
     }
+}
+
+#[test]
+fn a_new_map_swaps_in_and_keeps_the_pose() {
+    use sextant_ros::msgs::{MapMetaData, OccupancyGridMsg};
+    let file = sextant_io::load_map(&shared().join(MAP)).unwrap();
+    let g = file.grid.geometry();
+    let map_msg = OccupancyGridMsg {
+        header: Header {
+            stamp: Time::default(),
+            frame_id: "map".into(),
+        },
+        info: MapMetaData {
+            map_load_time: Time::default(),
+            resolution: g.resolution_m() as f32,
+            width: g.width() as u32,
+            height: g.height() as u32,
+            origin: Pose::from_pose2(file.meta.origin),
+        },
+        data: file.occupancy.clone(),
+    };
+    // No map file: scans wait for /map.
+    let mut w = Worker::new(node_config(), None, Collect::default());
+    let mut inputs = bag_inputs();
+    inputs.sort_by_key(|(t, _)| *t);
+    w.handle(initial_pose_msg(0));
+    for (_, i) in inputs.iter().take(60) {
+        w.handle(i.clone());
+    }
+    assert!(w.counters().waiting_scans > 0 && w.outputs().poses.is_empty());
+    w.handle(Input::Map(Box::new(map_msg.clone())));
+    for (_, i) in inputs.iter().skip(60).take(200) {
+        w.handle(i.clone());
+    }
+    let before = w.outputs().poses.len();
+    let last = w
+        .outputs()
+        .poses
+        .last()
+        .unwrap()
+        .pose
+        .pose
+        .to_pose2()
+        .unwrap();
+    assert!(before > 50, "{before}");
+    // The same map again, as a map server restarting would send it: no crash, and the
+    // next poses continue from the estimate.
+    w.handle(Input::Map(Box::new(map_msg)));
+    for (_, i) in inputs.iter().skip(260).take(20) {
+        w.handle(i.clone());
+    }
+    let after = &w.outputs().poses[before..];
+    assert!(!after.is_empty());
+    let p = after[0].pose.pose.to_pose2().unwrap();
+    assert!(
+        (p.x - last.x).hypot(p.y - last.y) < 0.5,
+        "{last:?} -> {p:?}"
+    );
+    assert_eq!(w.counters().maps, 2);
 }
