@@ -36,7 +36,7 @@ echo "|---|---|---|---|---|---|---|"
 for n in ${PARTICLES:-2000 10000}; do
     d="$out/p$n"
     mkdir -p "$d"
-    printf 'filter:\n  particles: %s\n' "$n" > "$d/config.yaml"
+    printf 'filter:\n  particles: %s\nkld:\n  enabled: false\n' "$n" > "$d/config.yaml"
     "$bin" localize --map "$map" --bag "$seq/bag" --config "$d/config.yaml" \
         --init-file "$seq/initial_pose.json" --seed "$seed" --out "$d/localize" > "$d/localize.log"
     timeout $((secs + 120)) ip netns exec "$ns" "$py" scripts/ros/harness.py run --sextant "$bin" \

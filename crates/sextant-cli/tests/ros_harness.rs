@@ -81,7 +81,11 @@ fn node_answers_a_cyclone_peer_like_sextant_localize() {
     let map = data.join("maps/racetrack_Spielberg/Spielberg_map.yaml");
     let tmp = tempfile::tempdir().unwrap();
     let config = tmp.path().join("node.yaml");
-    std::fs::write(&config, "filter:\n  particles: 300\n").unwrap();
+    std::fs::write(
+        &config,
+        "filter:\n  particles: 300\nkld:\n  enabled: false\n",
+    )
+    .unwrap();
     let sextant = env!("CARGO_BIN_EXE_sextant");
     let s = |p: &Path| p.to_str().unwrap().to_string();
 
