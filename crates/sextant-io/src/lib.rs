@@ -15,6 +15,7 @@ pub mod recording;
 pub mod ros1;
 pub mod ros_msg;
 pub mod rosbag2;
+pub mod tf;
 pub mod tum;
 
 pub use foxglove::{RunFrames, RunMcapWriter};

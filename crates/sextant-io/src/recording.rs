@@ -455,59 +455,6 @@ fn topics_of(path: &Path, format: Format) -> Option<Vec<(String, String)>> {
     }
 }
 
-/// A planar transform edge `parent_from_child`.
-#[derive(Debug, Clone)]
-struct Edge {
-    parent: String,
-    child: String,
-    transform: ros_msg::Transform3,
-}
-
-/// `base_from_laser` from transform edges (undirected search, edges inverted as needed).
-fn chain(edges: &[Edge], base: &str, laser: &str) -> Option<(Pose2, Vec<String>, bool)> {
-    if base == laser {
-        return Some((Pose2::IDENTITY, vec![base.to_string()], false));
-    }
-    // Breadth-first from base; each node keeps base_from_node and the flip parity.
-    let mut seen: HashMap<String, (Pose2, Vec<String>, bool)> = HashMap::new();
-    seen.insert(
-        base.to_string(),
-        (Pose2::IDENTITY, vec![base.to_string()], false),
-    );
-    let mut queue = std::collections::VecDeque::from([base.to_string()]);
-    while let Some(node) = queue.pop_front() {
-        let (base_from_node, path, flip) = seen[&node].clone();
-        for e in edges {
-            let Some(p) = e.transform.to_pose2() else {
-                continue;
-            };
-            let (next, step) = if e.parent == node {
-                (&e.child, p)
-            } else if e.child == node {
-                (&e.parent, p.inverse())
-            } else {
-                continue;
-            };
-            if seen.contains_key(next) {
-                continue;
-            }
-            let mut path = path.clone();
-            path.push(next.clone());
-            let entry = (
-                base_from_node.compose(step),
-                path,
-                flip ^ e.transform.is_upside_down(),
-            );
-            if next == laser {
-                return Some(entry);
-            }
-            seen.insert(next.clone(), entry);
-            queue.push_back(next.clone());
-        }
-    }
-    None
-}
-
 /// Reads the start of a bag for the mounting (see the module doc).
 fn probe_mount(
     path: &Path,
@@ -516,7 +463,7 @@ fn probe_mount(
 ) -> Result<Mount, RecordingError> {
     let mut source = open_raw(path, format)?;
     let wire = source.wire();
-    let mut edges: Vec<Edge> = Vec::new();
+    let mut edges = crate::tf::TfTree::default();
     let mut laser_frame = config.laser_frame.clone();
     let mut first_scan_ns: Option<u64> = None;
     let mut read = 0usize;
@@ -533,12 +480,9 @@ fn probe_mount(
                     if excluded.contains(&parent.as_str()) || excluded.contains(&child.as_str()) {
                         continue;
                     }
-                    if !edges.iter().any(|e| e.parent == parent && e.child == child) {
-                        edges.push(Edge {
-                            parent,
-                            child,
-                            transform: t.transform,
-                        });
+                    // The first value of an edge counts (the start of the bag).
+                    if !edges.contains(&parent, &child) {
+                        edges.insert(&parent, &child, t.transform);
                     }
                 }
             }
@@ -554,7 +498,7 @@ fn probe_mount(
         }
         if let Some(laser) = &laser_frame
             && first_scan_ns.is_some()
-            && chain(&edges, &config.base_frame, laser).is_some()
+            && edges.chain(&config.base_frame, laser).is_some()
         {
             break;
         }
@@ -564,12 +508,12 @@ fn probe_mount(
         }
     }
     let laser_frame = laser_frame.unwrap_or_else(|| "laser".into());
-    Ok(match chain(&edges, &config.base_frame, &laser_frame) {
-        Some((p, frames, flip)) => Mount {
-            base_from_laser: p,
+    Ok(match edges.chain(&config.base_frame, &laser_frame) {
+        Some(c) => Mount {
+            base_from_laser: c.base_from_frame,
             laser_frame,
-            source: MountSource::Transforms(frames),
-            mirrored: flip,
+            source: MountSource::Transforms(c.frames),
+            mirrored: c.mirrored,
         },
         None => Mount {
             base_from_laser: Pose2::IDENTITY,

@@ -15,7 +15,7 @@
 
 pub mod msgs;
 mod node;
-pub mod tf;
+pub use sextant_io::tf;
 pub mod worker;
 
 pub use node::{Discovery, RosError, ServiceKind, run};

@@ -1,9 +1,10 @@
-//! A small planar transform tree: the edges heard on /tf_static and /tf (latest value per
-//! edge), searched breadth-first in either direction, as `sextant-io`'s recording reader
-//! finds the LiDAR mounting in a bag.
+//! A small planar transform tree: the edges heard on /tf_static and /tf, searched
+//! breadth-first in either direction. The recording reader finds the LiDAR mounting of a
+//! bag with it, and the ROS 2 node (`sextant-ros`) the mounting of a live robot, so both
+//! resolve a transform tree the same way.
 
+use crate::ros_msg::Transform3;
 use sextant::Pose2;
-use sextant_io::ros_msg::Transform3;
 
 #[derive(Debug, Clone)]
 struct Edge {
@@ -50,6 +51,17 @@ impl TfTree {
                 transform,
             }),
         }
+    }
+
+    /// True when the edge `parent_from_child` is known (leading `/` stripped).
+    pub fn contains(&self, parent: &str, child: &str) -> bool {
+        let (parent, child) = (
+            parent.trim_start_matches('/'),
+            child.trim_start_matches('/'),
+        );
+        self.edges
+            .iter()
+            .any(|e| e.parent == parent && e.child == child)
     }
 
     /// Number of edges.
@@ -147,6 +159,8 @@ mod tests {
         tree.insert("/base_link", "laser", t(Pose2::new(1.0, 0.0, 0.0)));
         tree.insert("base_link", "laser", t(Pose2::new(2.0, 0.0, 0.0)));
         assert_eq!(tree.len(), 1);
+        assert!(tree.contains("base_link", "/laser"));
+        assert!(!tree.contains("laser", "base_link"));
         assert!((tree.chain("base_link", "laser").unwrap().base_from_frame.x - 2.0).abs() < 1e-12);
     }
 }
