@@ -217,17 +217,31 @@ pub(crate) fn walk(bytes: &[u8], stride: usize, d: &Dda, t0: f64, max_steps: u32
 /// cell, jump by it; otherwise traverse exactly for `stretch` crossings and look again.
 /// A bound must never exceed the free distance from any point of its cell along the ray,
 /// so no jump passes a blocking cell and the result is the traversal's.
+///
+/// `t0` is where to start (0: the origin, in cell `(col, row)`); a caller that passes
+/// `t0 > 0` must know that the ray meets no blocking cell before `t0` (see
+/// [`PaddedCells::tube_free_cells`]), and the cell is then found from the point at `t0`.
 #[inline(always)]
 pub(crate) fn march(
     bytes: &[u8],
     stride: usize,
     d: &Dda,
     (mut col, mut row): (usize, usize),
+    t0: f64,
     stretch: u32,
     bound: impl Fn(usize, usize, u8, f64, f64) -> f64,
 ) -> f64 {
     let mut t = 0.0_f64;
     let (mut px, mut py) = (d.ox, d.oy);
+    if t0 > 0.0 {
+        if t0 >= d.t_end {
+            return f64::INFINITY;
+        }
+        t = t0;
+        (px, py) = (d.ox + t * d.dx, d.oy + t * d.dy);
+        col = px as i32 as usize;
+        row = py as i32 as usize;
+    }
     loop {
         let b = match bytes.get((row + 1) * stride + col + 1) {
             Some(&b) => b,
@@ -258,6 +272,62 @@ pub(crate) fn march(
     }
 }
 
+/// A bundle of rays: they start within `radius_cells` of `origin` (cells, inside the
+/// grid) and head within `spread_rad` of the unit direction `dir`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Tube {
+    pub origin: (f64, f64),
+    pub dir: (f64, f64),
+    pub radius_cells: f64,
+    pub spread_rad: f64,
+}
+
+impl PaddedCells {
+    /// How far every ray of a bundle is free, cells: no ray of `tube` meets a blocking
+    /// cell in its first t cells (0 when nothing is known), t at most `max_cells`, on a
+    /// `w` × `h` grid.
+    ///
+    /// A ray's point at distance t' is within `radius + t'·spread` of the central ray's
+    /// point q(t') (|u(α) − u(β)| = 2|sin((α − β)/2)| ≤ |α − β|). The byte b of the cell
+    /// of q(t) says that the open ball of radius b around q(t) holds no point of a
+    /// blocking cell (see the module doc), so every ray is free over [t, t + s] while
+    /// `s + radius + (t + s)·spread < b`: the march steps by
+    /// `s = (b − radius − t·spread) / (1 + spread)`, minus a margin against rounding, and
+    /// stops when that falls below half a cell or the central ray leaves the grid.
+    pub fn tube_free_cells(&self, (w, h): (f64, f64), tube: &Tube, max_cells: f64) -> f64 {
+        const MARGIN: f64 = 1e-3;
+        let Tube {
+            origin: (ox, oy),
+            dir: (dx, dy),
+            radius_cells: radius,
+            spread_rad: spread,
+        } = *tube;
+        if !(radius >= 0.0 && spread >= 0.0 && spread.is_finite()) {
+            return 0.0;
+        }
+        let mut t = 0.0_f64;
+        loop {
+            let (px, py) = (ox + t * dx, oy + t * dy);
+            if !(px >= 0.0 && py >= 0.0 && px < w && py < h) {
+                return t;
+            }
+            let (col, row) = (px as usize, py as usize);
+            let b = match self.bytes.get((row + 1) * self.stride + col + 1) {
+                Some(&BLOCKED) | None => return t,
+                Some(&b) => f64::from(b),
+            };
+            let s = (b - radius - t * spread) / (1.0 + spread) - MARGIN;
+            if s < 0.5 {
+                return t;
+            }
+            if t + s >= max_cells {
+                return max_cells;
+            }
+            t += s;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,6 +340,67 @@ mod tests {
         assert_eq!(bound_byte(3.42), 2);
         assert_eq!(bound_byte(1e6), 254);
         assert_eq!(bound_byte(f32::INFINITY), 254);
+    }
+
+    /// Every ray of a bundle is free over the distance `tube_free_cells` gives: the exact
+    /// traversal of rays from the disc's rim and the cone's edges hits no earlier.
+    #[test]
+    fn tube_distance_is_safe() {
+        use crate::raycast::testing::floor_plan;
+        use rand::{RngExt, SeedableRng};
+        let grid = floor_plan(crate::geom::Pose2::IDENTITY, 3);
+        let g = grid.geometry();
+        let (w, h) = (g.width(), g.height());
+        let blocks: Vec<bool> = (0..w * h)
+            .map(|i| grid.cells()[i] == crate::map::CellState::Occupied)
+            .collect();
+        let c = PaddedCells::new(&blocks, w, h, true);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let (mut checked, mut long) = (0, 0);
+        while checked < 400 {
+            let (ox, oy) = (
+                rng.random_range(0.0..w as f64),
+                rng.random_range(0.0..h as f64),
+            );
+            let th = rng.random_range(-3.2..3.2_f64);
+            let (radius, spread) = (rng.random_range(0.0..4.0), rng.random_range(0.0..0.1));
+            let tube = Tube {
+                origin: (ox, oy),
+                dir: (th.cos(), th.sin()),
+                radius_cells: radius,
+                spread_rad: spread,
+            };
+            let t = c.tube_free_cells((w as f64, h as f64), &tube, 300.0);
+            if t == 0.0 {
+                continue;
+            }
+            checked += 1;
+            long += usize::from(t > 20.0);
+            for k in 0..24 {
+                let phi = k as f64 * std::f64::consts::TAU / 24.0;
+                let (x, y) = (ox + radius * phi.cos(), oy + radius * phi.sin());
+                let a = th + spread * [-1.0, 0.0, 1.0][k % 3];
+                if !(x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64) {
+                    continue;
+                }
+                let ray = Ray {
+                    ox: x,
+                    oy: y,
+                    dx: a.cos(),
+                    dy: a.sin(),
+                    angle: 0.0,
+                };
+                let d = Dda::new(&ray, c.stride, w as f64, h as f64, 1e9);
+                assert_ne!(
+                    c.bytes[(y as usize + 1) * c.stride + x as usize + 1],
+                    BLOCKED
+                );
+                if let Walk::Hit(hit) = walk(&c.bytes, c.stride, &d, 0.0, 1 << 20) {
+                    assert!(hit >= t, "hit at {hit} before the free distance {t}");
+                }
+            }
+        }
+        assert!(long > 40, "only {long} bundles free beyond 20 cells");
     }
 
     #[test]

@@ -198,8 +198,17 @@ impl Kernel for ConeStep {
         (col, row)
     }
 
+    fn free_bounds(&self) -> Option<&PaddedCells> {
+        Some(&self.cells)
+    }
+
     #[inline]
-    fn cast_cells(&self, &cell: &(usize, usize), ray: &Ray) -> f64 {
+    fn cast_cells(&self, cell: &(usize, usize), ray: &Ray) -> f64 {
+        self.cast_cells_from(cell, ray, 0.0)
+    }
+
+    #[inline]
+    fn cast_cells_from(&self, &cell: &(usize, usize), ray: &Ray, t0: f64) -> f64 {
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
         let bin = floor_bin(ray.angle, self.bins_per_rad, self.bins);
@@ -208,6 +217,7 @@ impl Kernel for ConeStep {
             c.stride,
             &d,
             cell,
+            t0,
             STRETCH,
             |col, row, b, px, py| self.bound_at(bin, col, row, b, px, py),
         )

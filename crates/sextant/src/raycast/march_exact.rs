@@ -46,6 +46,15 @@ impl MarchExact {
     }
 }
 
+#[cfg(test)]
+impl MarchExact {
+    /// The mean over beams of the cloud hint's start distance, cells (tests).
+    pub(crate) fn mean_hint_cells(&self, laser_poses: &[Pose2], beams_rad: &[f64]) -> Option<f64> {
+        self.frame
+            .mean_hint_cells(&self.cells, laser_poses, beams_rad)
+    }
+}
+
 impl Kernel for MarchExact {
     type PoseState = (usize, usize);
 
@@ -54,13 +63,28 @@ impl Kernel for MarchExact {
         (col, row)
     }
 
+    fn free_bounds(&self) -> Option<&PaddedCells> {
+        Some(&self.cells)
+    }
+
     #[inline]
-    fn cast_cells(&self, &cell: &(usize, usize), ray: &Ray) -> f64 {
+    fn cast_cells(&self, cell: &(usize, usize), ray: &Ray) -> f64 {
+        self.cast_cells_from(cell, ray, 0.0)
+    }
+
+    #[inline]
+    fn cast_cells_from(&self, &cell: &(usize, usize), ray: &Ray, t0: f64) -> f64 {
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
-        march(&c.bytes, c.stride, &d, cell, STRETCH, |_, _, b, _, _| {
-            f64::from(b)
-        })
+        march(
+            &c.bytes,
+            c.stride,
+            &d,
+            cell,
+            t0,
+            STRETCH,
+            |_, _, b, _, _| f64::from(b),
+        )
     }
 }
 

@@ -241,6 +241,79 @@ fn batch_matches_single_casts() {
     }
 }
 
+/// Tracking clouds (a few centimetres and hundredths of a radian, plus far outliers):
+/// the batch, whose exact backends start the core's rays at a shared free distance
+/// ([`frame::CloudHint`]), still equals the reference ray by ray; and that distance is
+/// used (the test would not test it otherwise).
+#[test]
+fn tight_clouds_match_the_reference() {
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    use std::f64::consts::PI;
+    let grid = floor_plan(ORIGINS[1], 4);
+    let cfg = config(8.0, false);
+    let exact = ExactCaster::new(&grid, cfg).unwrap();
+    let g = grid.geometry();
+    let beams: Vec<f64> = (0..61).map(|j| -2.35 + j as f64 * 4.7 / 60.0).collect();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+    let unit = Normal::new(0.0, 1.0).unwrap();
+    let mut clouds = Vec::new();
+    while clouds.len() < 12 {
+        let c = g.cells_to_map(Point2::new(
+            rng.random_range(0.0..g.width() as f64),
+            rng.random_range(0.0..g.height() as f64),
+        ));
+        // At least 0.4 m (8 cells) from every wall: the core (about 2 cells wide) then
+        // has a free start on every beam.
+        if (0..16).any(|k| exact.cast(c, k as f64 * PI / 8.0) < 0.4) {
+            continue;
+        }
+        let th = rng.random_range(-PI..PI);
+        let cloud: Vec<Pose2> = (0..200)
+            .map(|i| {
+                let (s, a) = if i % 10 == 0 {
+                    (1.0, 1.0)
+                } else {
+                    (0.05, 0.02)
+                };
+                Pose2::new(
+                    c.x + s * unit.sample(&mut rng),
+                    c.y + s * unit.sample(&mut rng),
+                    th + a * unit.sample(&mut rng),
+                )
+            })
+            .collect();
+        clouds.push(cloud);
+    }
+    let me = march_exact::MarchExact::new(&grid, cfg).unwrap();
+    let hints: Vec<f64> = clouds
+        .iter()
+        .map(|c| me.mean_hint_cells(c, &beams).unwrap_or(0.0))
+        .collect();
+    assert!(
+        hints.iter().all(|&t| t > 3.0),
+        "hint means, cells: {hints:?}"
+    );
+    for backend in [Backend::ConeStep, Backend::MarchExact] {
+        let c = backend.build(&grid, cfg).unwrap();
+        for cloud in &clouds {
+            let mut out = vec![0.0f32; cloud.len() * beams.len()];
+            c.cast_batch(cloud, &beams, &mut out);
+            for (i, p) in cloud.iter().enumerate() {
+                for (j, a) in beams.iter().enumerate() {
+                    let want = exact.cast(p.translation(), p.theta + a) as f32;
+                    let got = out[i * beams.len() + j];
+                    assert!(
+                        (got - want).abs() < 1e-4,
+                        "{}: pose {i} beam {j}: {got} vs {want}",
+                        c.name()
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn batch_is_thread_count_independent() {
     let grid = floor_plan(ORIGINS[1], 2);
