@@ -68,7 +68,7 @@ beam_model:
   alpha_rand: 0.12
 
 ray_casting:
-  backend: cone_step           # cone_step | march_exact | exact (exact) | facet (faster, p99 <= 2 cells on clean maps) | lut | cddt | pcddt | ray_marching | bresenham
+  backend: march_exact         # march_exact | cone_step | exact (exact) | facet (faster, p99 <= 2 cells on clean maps) | lut | cddt | pcddt | ray_marching | bresenham
   max_range_m: 30.0            # model max range, m; longer beams count as max range
   unknown_blocks: false        # unknown map cells stop rays
   table_cell_m: null           # sensor-table cell, m (null: one map cell)

@@ -493,7 +493,7 @@ impl FieldSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RayCastSection {
-    /// Any backend name of `sextant bench raycast`; `cone_step` (exact) by default (see
+    /// Any backend name of `sextant bench raycast`; `march_exact` (exact) by default (see
     /// `sextant::raycast`).
     pub backend: String,
     /// Model max range, m. Default 30.

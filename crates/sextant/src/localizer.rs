@@ -108,7 +108,7 @@ pub struct LocalizerConfig {
     /// keep the meaning across map resolutions. `None` uses `beam.sigma_hit_cells` as
     /// given.
     pub sigma_hit_m: Option<f64>,
-    /// Ray-casting backend. By default [`Backend::ConeStep`] (exact).
+    /// Ray-casting backend. By default [`Backend::MarchExact`] (exact).
     pub backend: Backend,
     /// Model max range, metres. By default 30 m (a race LiDAR's range): on a straight,
     /// only the walls far ahead and behind tell where along it the robot is; at 10 m the

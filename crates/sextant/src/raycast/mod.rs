@@ -18,11 +18,11 @@
 //! | [`ExactCaster`] | [`exact`] | the reference (Amanatides–Woo in f64) |
 //! | [`Bresenham`] | [`bresenham`] | approximate: 8-connected cells, may slip through diagonal gaps |
 //! | [`RayMarching`] | [`marching`] | approximate: RangeLibc's sphere tracing on the EDT |
-//! | [`MarchExact`] | [`march_exact`] | exact: conservative EDT steps + exact finish |
+//! | [`MarchExact`] | [`march_exact`] | exact: conservative EDT steps + exact finish (the default) |
 //! | [`Cddt`] (plain and pruned) | [`cddt`] | approximate: Walsh & Karaman's compressed directional distance transform |
 //! | [`Lut`] | [`lut`] | approximate: range per (cell, heading bin), u16 |
 //! | [`Facet`] | [`facet`] | approximate with a tested bound (p95 ≤ 1 cell, p99 ≤ 2): range table read as wall facets + exact fallback (ours) |
-//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours; the default) |
+//! | [`ConeStep`] | [`cone_step`] | exact: per-cell, per-direction conservative jumps + exact finish (ours) |
 //!
 //! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
 //! a batch the heading's sine and cosine are taken once per pose.
@@ -132,7 +132,10 @@ pub enum Backend {
     Bresenham,
     /// [`RayMarching`].
     RayMarching,
-    /// [`MarchExact`].
+    /// [`MarchExact`]. The default: exact, no table to build (0.1–0.3 s on the shared maps
+    /// against ConeStep's 0.7–0.9 s), and with the tracking cloud's shared start
+    /// ([`frame`]'s `CloudHint`) the cheapest exact one on the shared sim bags.
+    #[default]
     MarchExact,
     /// [`Cddt`].
     Cddt,
@@ -140,8 +143,8 @@ pub enum Backend {
     PrunedCddt,
     /// [`Lut`].
     Lut,
-    /// [`ConeStep`]. The default: exact, and the fastest exact one in the filter pattern.
-    #[default]
+    /// [`ConeStep`]: exact; faster than MarchExact where rays run along walls from spread
+    /// clouds (the basement in the bench's filter patterns), at a larger build.
     ConeStep,
     /// [`Facet`]: faster, within a cell of the reference at p95 and two at p99 on maps of
     /// continuous walls; isolated specks (GMapping maps) can slip between its edge rays.

@@ -340,7 +340,7 @@ fn names_round_trip() {
         assert_eq!(Backend::from_name(b.name()), Some(b));
     }
     assert_eq!(Backend::from_name("nope"), None);
-    assert_eq!(Backend::default(), Backend::ConeStep);
+    assert_eq!(Backend::default(), Backend::MarchExact);
 }
 
 #[test]
