@@ -345,6 +345,14 @@ pub struct ScanResult {
 /// A monotonic clock in nanoseconds, given by the caller (the core reads no clock).
 pub type Clock = Box<dyn Fn() -> u64 + Send>;
 
+/// The free space of [`FreeSpace::for_localization`], built on first use.
+fn free_space_of<'a>(
+    cell: &'a std::sync::OnceLock<FreeSpace>,
+    grid: &OccupancyGrid,
+) -> &'a FreeSpace {
+    cell.get_or_init(|| FreeSpace::for_localization(grid))
+}
+
 /// The localizer. See the module docs for the rules.
 pub struct Localizer {
     config: LocalizerConfig,
@@ -363,7 +371,9 @@ pub struct Localizer {
     measured: Vec<usize>,
     measured_m: Vec<f64>,
     angles: Vec<f64>,
-    free: FreeSpace,
+    /// Built on first use (global start, injection): a tracking run that never needs it
+    /// skips its two grid passes (0.2 s on a 2000² map).
+    free: std::sync::OnceLock<FreeSpace>,
     w_slow: Option<f64>,
     w_fast: Option<f64>,
     monitor: HealthMonitor,
@@ -468,7 +478,7 @@ impl Localizer {
             measured: Vec::new(),
             measured_m: Vec::new(),
             angles: Vec::new(),
-            free: FreeSpace::for_localization(grid),
+            free: std::sync::OnceLock::new(),
             w_slow: None,
             w_fast: None,
             monitor: HealthMonitor::new(config.health),
@@ -536,8 +546,8 @@ impl Localizer {
             self.global_field =
                 LikelihoodField::new(&self.grid, &Self::field_params(p, &self.config)).ok();
         }
-        self.filter
-            .init_uniform(&self.free, self.config.global.particles);
+        let free = free_space_of(&self.free, &self.grid);
+        self.filter.init_uniform(free, self.config.global.particles);
         self.initialized = true;
         self.global_phase = true;
         self.reset_belief_state();
@@ -548,7 +558,7 @@ impl Localizer {
 
     /// The free space used for global initialisation and injection.
     pub fn free_space(&self) -> &FreeSpace {
-        &self.free
+        free_space_of(&self.free, &self.grid)
     }
 
     /// True while global localization is in progress.
@@ -1012,7 +1022,7 @@ impl Localizer {
                 count,
                 inject_fraction: inject,
             },
-            Some(&self.free),
+            (inject > 0.0).then(|| free_space_of(&self.free, &self.grid)),
         );
         (true, inject)
     }
