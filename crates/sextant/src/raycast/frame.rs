@@ -403,15 +403,19 @@ impl CloudHint {
             return None;
         }
         let mean_th = s.atan2(c);
+        // Squared distance (no square root per pose) and heading difference.
         let dev = |&(x, y, th): &(f64, f64, f64)| {
-            ((x - cx).hypot(y - cy), wrap_angle(th - mean_th).abs())
+            let (ex, ey) = (x - cx, y - cy);
+            (ex * ex + ey * ey, wrap_angle(th - mean_th).abs())
         };
         let quantile = |mut v: Vec<f64>| {
             let i = ((v.len() - 1) as f64 * Self::CORE_QUANTILE) as usize;
             *v.select_nth_unstable_by(i, f64::total_cmp).1
         };
-        let radius = quantile(valid.iter().map(|p| dev(p).0).collect());
-        let spread = quantile(valid.iter().map(|p| dev(p).1).collect());
+        let devs: Vec<(f64, f64)> = valid.iter().map(dev).collect();
+        let radius_sq = quantile(devs.iter().map(|d| d.0).collect());
+        let spread = quantile(devs.iter().map(|d| d.1).collect());
+        let radius = radius_sq.sqrt();
         let (sp, cp) = mean_th.sin_cos();
         let start_cells: Vec<f64> = beams
             .iter()
@@ -436,8 +440,8 @@ impl CloudHint {
             .iter()
             .map(|p| {
                 p.as_ref().is_some_and(|p| {
-                    let (d, a) = dev(p);
-                    d <= radius && a <= spread
+                    let (d_sq, a) = dev(p);
+                    d_sq <= radius_sq && a <= spread
                 })
             })
             .collect();
