@@ -293,6 +293,9 @@ pub struct OdomDeltaSection {
     pub trans_per_sqrt_s: f64,
     /// Rotation σ floor, rad per √s of the step. Default 0.005.
     pub rot_per_sqrt_s: f64,
+    /// Probability that a particle takes the step's translation backwards (odometry
+    /// that loses the sign of the motion). Default 0.
+    pub reverse_fraction: f64,
 }
 
 impl Default for OdomDeltaSection {
@@ -306,6 +309,7 @@ impl Default for OdomDeltaSection {
             rot_per_m: o.rot_per_m,
             trans_per_sqrt_s: o.trans_per_sqrt_s,
             rot_per_sqrt_s: o.rot_per_sqrt_s,
+            reverse_fraction: o.reverse_fraction,
         }
     }
 }
@@ -876,6 +880,7 @@ impl ConfigFile {
                 rot_per_m: o.rot_per_m,
                 trans_per_sqrt_s: o.trans_per_sqrt_s,
                 rot_per_sqrt_s: o.rot_per_sqrt_s,
+                reverse_fraction: o.reverse_fraction,
             }),
             MotionKind::Diff => MotionModel::Differential(self.motion.alphas.to_core()),
             MotionKind::Omni => MotionModel::Omni(self.motion.alphas.to_core()),

@@ -98,7 +98,7 @@
 //!   add depends on how finely the odometry is cut into steps.
 
 use crate::geom::{Pose2, wrap_angle};
-use rand::Rng;
+use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -267,6 +267,13 @@ pub struct OdomDeltaParams {
     pub trans_per_sqrt_s: f64,
     /// Rotation noise floor, rad per √s. By default 0.005.
     pub rot_per_sqrt_s: f64,
+    /// Probability that a particle takes the step's translation backwards, (−Δx, −Δy),
+    /// with the same rotation. By default 0. For odometry that reports how far the
+    /// wheels went but not which way: the Freiburg CARMEN logs (079, campus) never step
+    /// backwards in thousands of scans while their robot backs up for metres, and no
+    /// Gaussian noise in proportion to the step covers an error of twice the step, scan
+    /// after scan. A few reversed particles per step let the scan pick the direction.
+    pub reverse_fraction: f64,
 }
 
 impl Default for OdomDeltaParams {
@@ -279,6 +286,7 @@ impl Default for OdomDeltaParams {
             rot_per_m: 0.02,
             trans_per_sqrt_s: 0.02,
             rot_per_sqrt_s: 0.005,
+            reverse_fraction: 0.0,
         }
     }
 }
@@ -294,6 +302,7 @@ impl OdomDeltaParams {
             rot_per_m: 0.0,
             trans_per_sqrt_s: 0.0,
             rot_per_sqrt_s: 0.0,
+            reverse_fraction: 0.0,
         }
     }
 
@@ -616,9 +625,14 @@ impl MotionModel {
             }
             MotionModel::OdomDelta(p) => {
                 let (st, sr) = p.step_sigmas(step);
+                let sign = if p.reverse_fraction > 0.0 && rng.random::<f64>() < p.reverse_fraction {
+                    -1.0
+                } else {
+                    1.0
+                };
                 let noisy = Pose2::new(
-                    step.delta.x + normal(rng, st),
-                    step.delta.y + normal(rng, st),
+                    sign * step.delta.x + normal(rng, st),
+                    sign * step.delta.y + normal(rng, st),
                     step.delta.theta + normal(rng, sr),
                 );
                 pose.compose(noisy)
