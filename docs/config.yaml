@@ -30,6 +30,7 @@ motion:
     trans_per_sqrt_s: 0.02     # translation sigma floor, m per sqrt(s) of the step
     rot_per_sqrt_s: 0.005      # rotation sigma floor, rad per sqrt(s) of the step
     reverse_fraction: 0.0      # probability a particle drives the step's translation backwards (odometry that loses the sign)
+    reverse_max_m: 0.3         # longest step (m) that may be reversed: backing up is slow
   alphas:                      # diff and omni: nav2's alpha1-alpha5, coefficients of variances
     alpha1: 0.2                # rotation from rotation, rad^2/rad^2
     alpha2: 0.2                # rotation from translation, rad^2/m^2

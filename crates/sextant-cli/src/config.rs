@@ -296,6 +296,8 @@ pub struct OdomDeltaSection {
     /// Probability that a particle takes the step's translation backwards (odometry
     /// that loses the sign of the motion). Default 0.
     pub reverse_fraction: f64,
+    /// Longest step that may be reversed, m. Default 0.3.
+    pub reverse_max_m: f64,
 }
 
 impl Default for OdomDeltaSection {
@@ -310,6 +312,7 @@ impl Default for OdomDeltaSection {
             trans_per_sqrt_s: o.trans_per_sqrt_s,
             rot_per_sqrt_s: o.rot_per_sqrt_s,
             reverse_fraction: o.reverse_fraction,
+            reverse_max_m: o.reverse_max_m,
         }
     }
 }
@@ -881,6 +884,7 @@ impl ConfigFile {
                 trans_per_sqrt_s: o.trans_per_sqrt_s,
                 rot_per_sqrt_s: o.rot_per_sqrt_s,
                 reverse_fraction: o.reverse_fraction,
+                reverse_max_m: o.reverse_max_m,
             }),
             MotionKind::Diff => MotionModel::Differential(self.motion.alphas.to_core()),
             MotionKind::Omni => MotionModel::Omni(self.motion.alphas.to_core()),

@@ -274,6 +274,11 @@ pub struct OdomDeltaParams {
     /// Gaussian noise in proportion to the step covers an error of twice the step, scan
     /// after scan. A few reversed particles per step let the scan pick the direction.
     pub reverse_fraction: f64,
+    /// Longest step (|(Δx, Δy)|, m) that may be reversed. By default 0.3 m. Backing up is
+    /// a slow manoeuvre (at most 0.25 m between two scans in those logs, where forward
+    /// steps reach 1.1 m); a reversed metre-long step is a 2 m hypothesis that a scan with
+    /// few returns in range can wrongly confirm (Freiburg campus, open ground).
+    pub reverse_max_m: f64,
 }
 
 impl Default for OdomDeltaParams {
@@ -287,6 +292,7 @@ impl Default for OdomDeltaParams {
             trans_per_sqrt_s: 0.02,
             rot_per_sqrt_s: 0.005,
             reverse_fraction: 0.0,
+            reverse_max_m: 0.3,
         }
     }
 }
@@ -303,6 +309,7 @@ impl OdomDeltaParams {
             trans_per_sqrt_s: 0.0,
             rot_per_sqrt_s: 0.0,
             reverse_fraction: 0.0,
+            reverse_max_m: 0.3,
         }
     }
 
@@ -625,7 +632,10 @@ impl MotionModel {
             }
             MotionModel::OdomDelta(p) => {
                 let (st, sr) = p.step_sigmas(step);
-                let sign = if p.reverse_fraction > 0.0 && rng.random::<f64>() < p.reverse_fraction {
+                let sign = if p.reverse_fraction > 0.0
+                    && step.delta.x.hypot(step.delta.y) <= p.reverse_max_m
+                    && rng.random::<f64>() < p.reverse_fraction
+                {
                     -1.0
                 } else {
                     1.0
