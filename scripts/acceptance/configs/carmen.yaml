@@ -2,21 +2,31 @@
 # one odometry step per scan (0.1-1 m, up to 0.6 rad apart) and no usable velocities, so
 # the odometry-delta model with more noise per metre; the maps were built from beams
 # < 20 m; with scans a metre apart each scan must carry more: 121 of the 181-361 beams,
-# the squash lowered so that beams x squash stays near the default's 15; a fixed 2000
+# the squash lowered to 0.0625 (beams x squash about 7.5: with 0.125 the ESS of 2000 particles
+# sat at 5-50 and the reported mean jittered from scan to scan; csail 0.058 -> 0.054 m);
+# rotation noise 0.2 rad/rad (csail's odometry is off by up to 0.5 rad in one turn between
+# scans; 0.1 -> 0.2 took csail to 0.049-0.051 m); a fixed 2000
 # particles (compute is small: a few hundred to a few thousand scans); no random injection
 # and no global re-initialisation (a heavy injected cluster made the reported pose jump
 # on intel).
+# The Freiburg logs (079, campus) report how far the wheels went but not which way: their
+# odometry never steps backwards while the robot backs up for metres (079 lost track at
+# scan 837 on ten reversed 0.1 m steps), so a tenth of the particles takes each short
+# step (<= 0.3 m; backing up is slow) backwards and the scan picks the direction.
+# 40 m: campus is open ground, where a scan has 4-30 of its 360 returns within 20 m and
+# twice to four times that within 40 m; the walls far away were mapped from nearby.
 filter:
   particles: 2000
   beams: 121
-  squash: 0.125
+  squash: 0.0625
 kld:
   enabled: false
 motion:
   model: odom_delta
-  odom_delta: {trans_per_m: 0.1, trans_per_rad: 0.05, rot_per_rad: 0.1, rot_per_m: 0.05}
+  odom_delta: {trans_per_m: 0.1, trans_per_rad: 0.05, rot_per_rad: 0.2, rot_per_m: 0.05,
+               reverse_fraction: 0.1, reverse_max_m: 0.3}
 ray_casting:
-  max_range_m: 20.0
+  max_range_m: 40.0
 beam_model:
   sigma_hit_m: 0.1
 recovery:

@@ -759,6 +759,34 @@ mod tests {
     }
 
     #[test]
+    fn odom_delta_reverses_a_share_of_short_steps_only() {
+        let m = MotionModel::OdomDelta(OdomDeltaParams {
+            reverse_fraction: 0.25,
+            ..OdomDeltaParams::noiseless()
+        });
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let count_reversed = |delta: Pose2, rng: &mut Xoshiro256PlusPlus| {
+            (0..4000)
+                .filter(|_| {
+                    let p = m.sample(Pose2::IDENTITY, &step(0.25, 0.0, 0.0, delta), rng);
+                    // Same rotation either way; only the translation's sign flips.
+                    assert_abs_diff_eq!(p.theta, delta.theta, epsilon = 1e-12);
+                    assert_abs_diff_eq!(p.x.abs(), delta.x, epsilon = 1e-12);
+                    p.x < 0.0
+                })
+                .count()
+        };
+        let short = count_reversed(Pose2::new(0.2, 0.0, 0.1), &mut rng);
+        assert!((800..1200).contains(&short), "{short} of 4000 reversed");
+        // Longer than reverse_max_m (0.3 m): never reversed.
+        assert_eq!(count_reversed(Pose2::new(0.5, 0.0, 0.1), &mut rng), 0);
+        // The default reverses nothing.
+        let d = MotionModel::OdomDelta(OdomDeltaParams::default());
+        let s = step(0.25, 0.0, 0.0, Pose2::new(0.2, 0.0, 0.0));
+        assert!((0..1000).all(|_| d.sample(Pose2::IDENTITY, &s, &mut rng).x > 0.0));
+    }
+
+    #[test]
     fn odom_delta_noiseless_is_composition() {
         let m = MotionModel::OdomDelta(OdomDeltaParams::noiseless());
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
