@@ -98,7 +98,7 @@
 //!   add depends on how finely the odometry is cut into steps.
 
 use crate::geom::{Pose2, wrap_angle};
-use rand::Rng;
+use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -267,6 +267,18 @@ pub struct OdomDeltaParams {
     pub trans_per_sqrt_s: f64,
     /// Rotation noise floor, rad per √s. By default 0.005.
     pub rot_per_sqrt_s: f64,
+    /// Probability that a particle takes the step's translation backwards, (−Δx, −Δy),
+    /// with the same rotation. By default 0. For odometry that reports how far the
+    /// wheels went but not which way: the Freiburg CARMEN logs (079, campus) never step
+    /// backwards in thousands of scans while their robot backs up for metres, and no
+    /// Gaussian noise in proportion to the step covers an error of twice the step, scan
+    /// after scan. A few reversed particles per step let the scan pick the direction.
+    pub reverse_fraction: f64,
+    /// Longest step (|(Δx, Δy)|, m) that may be reversed. By default 0.3 m. Backing up is
+    /// a slow manoeuvre (at most 0.25 m between two scans in those logs, where forward
+    /// steps reach 1.1 m); a reversed metre-long step is a 2 m hypothesis that a scan with
+    /// few returns in range can wrongly confirm (Freiburg campus, open ground).
+    pub reverse_max_m: f64,
 }
 
 impl Default for OdomDeltaParams {
@@ -279,6 +291,8 @@ impl Default for OdomDeltaParams {
             rot_per_m: 0.02,
             trans_per_sqrt_s: 0.02,
             rot_per_sqrt_s: 0.005,
+            reverse_fraction: 0.0,
+            reverse_max_m: 0.3,
         }
     }
 }
@@ -294,6 +308,8 @@ impl OdomDeltaParams {
             rot_per_m: 0.0,
             trans_per_sqrt_s: 0.0,
             rot_per_sqrt_s: 0.0,
+            reverse_fraction: 0.0,
+            reverse_max_m: 0.3,
         }
     }
 
@@ -616,9 +632,17 @@ impl MotionModel {
             }
             MotionModel::OdomDelta(p) => {
                 let (st, sr) = p.step_sigmas(step);
+                let sign = if p.reverse_fraction > 0.0
+                    && step.delta.x.hypot(step.delta.y) <= p.reverse_max_m
+                    && rng.random::<f64>() < p.reverse_fraction
+                {
+                    -1.0
+                } else {
+                    1.0
+                };
                 let noisy = Pose2::new(
-                    step.delta.x + normal(rng, st),
-                    step.delta.y + normal(rng, st),
+                    sign * step.delta.x + normal(rng, st),
+                    sign * step.delta.y + normal(rng, st),
                     step.delta.theta + normal(rng, sr),
                 );
                 pose.compose(noisy)
@@ -732,6 +756,34 @@ mod tests {
         assert!((mid.x - ex).hypot(mid.y - ey) < 1e-4);
         assert_abs_diff_eq!(euler.y, 0.0, epsilon = 1e-15);
         assert_abs_diff_eq!(mid.theta, 0.1, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn odom_delta_reverses_a_share_of_short_steps_only() {
+        let m = MotionModel::OdomDelta(OdomDeltaParams {
+            reverse_fraction: 0.25,
+            ..OdomDeltaParams::noiseless()
+        });
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let count_reversed = |delta: Pose2, rng: &mut Xoshiro256PlusPlus| {
+            (0..4000)
+                .filter(|_| {
+                    let p = m.sample(Pose2::IDENTITY, &step(0.25, 0.0, 0.0, delta), rng);
+                    // Same rotation either way; only the translation's sign flips.
+                    assert_abs_diff_eq!(p.theta, delta.theta, epsilon = 1e-12);
+                    assert_abs_diff_eq!(p.x.abs(), delta.x, epsilon = 1e-12);
+                    p.x < 0.0
+                })
+                .count()
+        };
+        let short = count_reversed(Pose2::new(0.2, 0.0, 0.1), &mut rng);
+        assert!((800..1200).contains(&short), "{short} of 4000 reversed");
+        // Longer than reverse_max_m (0.3 m): never reversed.
+        assert_eq!(count_reversed(Pose2::new(0.5, 0.0, 0.1), &mut rng), 0);
+        // The default reverses nothing.
+        let d = MotionModel::OdomDelta(OdomDeltaParams::default());
+        let s = step(0.25, 0.0, 0.0, Pose2::new(0.2, 0.0, 0.0));
+        assert!((0..1000).all(|_| d.sample(Pose2::IDENTITY, &s, &mut rng).x > 0.0));
     }
 
     #[test]
