@@ -180,12 +180,6 @@ impl GridFrame {
         Some((ox, oy, ox as i32 as usize, oy as i32 as usize))
     }
 
-    /// A grid-frame point (cells) if it is inside the grid.
-    #[inline]
-    fn origin_cells_grid(&self, ox: f64, oy: f64) -> Option<(f64, f64)> {
-        (ox >= 0.0 && oy >= 0.0 && ox < self.w_f && oy < self.h_f).then_some((ox, oy))
-    }
-
     /// Distance in cells from a point inside the grid to where the ray leaves it.
     #[inline]
     pub fn exit_cells(&self, ray: &Ray) -> f64 {
@@ -399,7 +393,9 @@ impl CloudHint {
             c += th.cos();
         }
         let (cx, cy) = (cx * inv, cy * inv);
-        if frame.origin_cells_grid(cx, cy).is_none() || (s == 0.0 && c == 0.0) {
+        // The mean of points in the grid is in it (a rectangle); should rounding put it
+        // outside, the tube march finds nothing free and the hint is dropped below.
+        if s == 0.0 && c == 0.0 {
             return None;
         }
         let mean_th = s.atan2(c);
