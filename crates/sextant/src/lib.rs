@@ -11,6 +11,7 @@ pub mod raycast;
 pub use geom::{Point2, Pose2, angle_diff, circular_mean, wrap_angle};
 pub use map::{CellCounts, CellIndex, CellState, GridGeometry, MapError, OccupancyGrid};
 pub mod msg;
+mod num;
 pub use msg::{Event, LaserScan, Odometry, Recording, Stamp, StampedPose};
 pub mod filter;
 pub mod models;

@@ -205,16 +205,54 @@ impl BeamTable {
     }
 
     /// Σ_j ln T[z_j][d_j] for measured table cells `z` and expected ranges in metres.
-    #[inline]
+    ///
+    /// This runs for every beam of every particle, so it is written for the CPU and
+    /// stays exact: the expected cells are computed first for a block of beams, in a loop
+    /// without branches that the compiler vectorises (the same nearest-cell rounding as
+    /// [`Self::cell_of_range`]); then the table reads are summed in four interleaved
+    /// partial sums (beams j ≡ 0, 1, 2, 3 mod 4), added pairwise at the end, so that a
+    /// beam need not wait for the previous beam's addition. The order is fixed: the same
+    /// inputs give the same sum on every run.
     pub fn scan_log_likelihood(&self, measured_cells: &[usize], expected_m: &[f32]) -> f64 {
+        const BLOCK: usize = 64;
         let w = self.width;
-        let mut sum = 0.0_f64;
-        for (&z, &d_m) in measured_cells.iter().zip(expected_m) {
-            let d = self.cell_of_range(d_m as f64);
-            sum += self.log_prob[z * w + d] as f64;
+        let last = (w - 1) as f64;
+        let mut acc = [0.0_f64; 4];
+        let mut cols = [0_u32; BLOCK];
+        for (zb, eb) in measured_cells.chunks(BLOCK).zip(expected_m.chunks(BLOCK)) {
+            let cols = &mut cols[..zb.len().min(eb.len())];
+            for (c, &e) in cols.iter_mut().zip(eb) {
+                *c = nearest_cell(f64::from(e) * self.inv_cell_m, last);
+            }
+            let mut term = |l: usize, z: usize, d: u32| {
+                acc[l] += f64::from(self.log_prob[z * w + d as usize]);
+            };
+            let (z4, c4) = (zb.chunks_exact(4), cols.chunks_exact(4));
+            let (zr, cr) = (z4.remainder(), c4.remainder());
+            for (z, c) in z4.zip(c4) {
+                for l in 0..4 {
+                    term(l, z[l], c[l]);
+                }
+            }
+            for (l, (&z, &c)) in zr.iter().zip(cr).enumerate() {
+                term(l, z, c);
+            }
         }
-        sum
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
+}
+
+/// ⌊c + 1/2⌋ clamped to [0, last] (NaN and +inf to `last`): the rounding of
+/// [`BeamTable::cell_of_range`] for c = range / cell, without a saturating cast (see
+/// [`crate::num`]), so that the loop over a scan's beams vectorises.
+#[inline]
+fn nearest_cell(c: f64, last: f64) -> u32 {
+    // Written as comparisons, which are single min / max instructions: a NaN fails
+    // `y < last` and goes to `last`, +inf too, and -inf fails `y > 0` and goes to 0.
+    let y = c + 0.5;
+    let y = if y < last { y } else { last };
+    let y = if y > 0.0 { y } else { 0.0 };
+    crate::num::floor_index(y)
 }
 
 #[cfg(test)]
@@ -284,6 +322,65 @@ mod tests {
             (f64::NAN, 200),
         ] {
             assert_eq!(t.cell_of_range(range), cell, "range {range}");
+        }
+    }
+
+    /// The float-only rounding of the scan sum agrees with `cell_of_range` everywhere,
+    /// ties (exact half cells, with a power-of-two cell) and non-finite ranges included.
+    #[test]
+    fn vector_rounding_is_cell_of_range() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        for (width, cell_m) in [(201, 0.05), (41, 0.25), (2, 1.0), (801, 0.0504)] {
+            let t = BeamTable::new(&BeamModelParams::seed_report(), width, cell_m).unwrap();
+            let last = (width - 1) as f64;
+            let mut ranges: Vec<f32> = vec![
+                0.0,
+                -0.0,
+                -1.0,
+                f32::NAN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::MAX,
+                f32::MIN_POSITIVE,
+                1e-30,
+            ];
+            ranges.extend((0..2 * width).map(|k| (k as f64 * 0.5 * cell_m) as f32));
+            ranges
+                .extend((0..10_000).map(|_| rng.random_range(-1.0..1.2 * t.max_range_m()) as f32));
+            for r in ranges {
+                let want = t.cell_of_range(f64::from(r));
+                let got = nearest_cell(f64::from(r) * t.inv_cell_m, last) as usize;
+                assert_eq!(got, want, "range {r} m, cell {cell_m} m");
+            }
+        }
+    }
+
+    /// The blocked, four-way sum equals the plain sum of the beams' table entries, for
+    /// scans shorter than a lane, than a block and longer than one.
+    #[test]
+    fn scan_sum_is_the_sum_of_its_beams() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(8);
+        let t = BeamTable::new(&BeamModelParams::seed_report(), 201, 0.05).unwrap();
+        for k in [0, 1, 3, 4, 61, 64, 65, 130, 1081] {
+            let z: Vec<usize> = (0..k).map(|_| rng.random_range(0..201)).collect();
+            let e: Vec<f32> = (0..k)
+                .map(|j| match j % 17 {
+                    0 => f32::NAN,
+                    1 => f32::INFINITY,
+                    2 => -0.5,
+                    _ => rng.random_range(0.0..11.0),
+                })
+                .collect();
+            let plain: f64 = z
+                .iter()
+                .zip(&e)
+                .map(|(&zj, &ej)| f64::from(t.log_prob[zj * 201 + t.cell_of_range(f64::from(ej))]))
+                .sum();
+            let got = t.scan_log_likelihood(&z, &e);
+            assert_abs_diff_eq!(got, plain, epsilon = 1e-12 * (1.0 + plain.abs()));
+            assert_eq!(got.to_bits(), t.scan_log_likelihood(&z, &e).to_bits());
         }
     }
 

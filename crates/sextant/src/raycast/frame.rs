@@ -74,13 +74,15 @@ pub(crate) trait Kernel: Sync {
     }
 
     /// A shortcut for all beams of one pose, in metres, when the backend has one for this
-    /// pose (grid-frame heading `th`); returns false to cast beam by beam instead.
+    /// pose (grid-frame heading `th`; `angles_rad`: the batch's beam angles, all finite,
+    /// wrapped to (−π, π], contiguous so that a kernel's loop over them vectorises);
+    /// returns false to cast beam by beam instead.
     #[inline]
     fn cast_pose_m(
         &self,
         _state: &Self::PoseState,
         _th: f64,
-        _beams: &[Beam],
+        _angles_rad: &[f64],
         _out: &mut [f32],
     ) -> bool {
         false
@@ -257,6 +259,10 @@ impl GridFrame {
             return;
         }
         let beams: Vec<Beam> = beam_angles_rad.iter().map(|&a| Beam::new(a)).collect();
+        let fan: Option<Vec<f64>> = beams
+            .iter()
+            .all(|b| b.finite)
+            .then(|| beams.iter().map(|b| b.angle).collect());
         let hint = kernel
             .free_bounds()
             .and_then(|cells| CloudHint::new(self, cells, laser_poses, &beams));
@@ -268,7 +274,7 @@ impl GridFrame {
                     let start = hint
                         .as_ref()
                         .and_then(|h| h.start_cells(chunk * BATCH_CHUNK + n));
-                    self.cast_pose(kernel, pose, &beams, row, start);
+                    self.cast_pose(kernel, pose, &beams, fan.as_deref(), row, start);
                 }
             });
     }
@@ -286,14 +292,16 @@ impl GridFrame {
         Some(h.start_cells.iter().sum::<f64>() / h.start_cells.len() as f64)
     }
 
-    /// One pose's beams; `start[j]`, when given, is a distance (cells) over which beam j
-    /// is known to be free.
+    /// One pose's beams (`fan`: their angles when all are finite, for
+    /// [`Kernel::cast_pose_m`]); `start[j]`, when given, is a distance (cells) over which
+    /// beam j is known to be free.
     #[inline]
     fn cast_pose<K: Kernel>(
         &self,
         kernel: &K,
         pose: &Pose2,
         beams: &[Beam],
+        fan: Option<&[f64]>,
         row: &mut [f32],
         start: Option<&[f64]>,
     ) {
@@ -309,7 +317,7 @@ impl GridFrame {
         };
         let th = wrap_angle(pose.theta - self.grid_theta);
         let state = kernel.pose_state(ox, oy, col, r);
-        if kernel.cast_pose_m(&state, th, beams, row) {
+        if fan.is_some_and(|angles| kernel.cast_pose_m(&state, th, angles, row)) {
             return;
         }
         let (sp, cp) = th.sin_cos();

@@ -27,7 +27,7 @@
 //!   p99 ≤ 15 cells.
 
 use super::exact::Blocking;
-use super::frame::{Beam, GridFrame, Kernel, Ray, wrap_positive};
+use super::frame::{GridFrame, Kernel, Ray};
 use super::{Backend, ConeStep, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::{CellState, OccupancyGrid};
@@ -215,8 +215,15 @@ impl Kernel for Lut {
     }
 
     /// A pose in a tabled cell: every beam is one read of the pose's row.
+    ///
+    /// The bins of a block of beams are computed first, in a loop without branches that
+    /// the compiler vectorises (the nearest-bin rounding of [`Kernel::cast_cells`], floored
+    /// with [`crate::num::floor_index`] instead of a saturating cast); then the row is
+    /// read. This is the filter's whole cast, so its instruction count is the backend's
+    /// speed.
     #[inline]
-    fn cast_pose_m(&self, origin: &Origin, th: f64, beams: &[Beam], out: &mut [f32]) -> bool {
+    fn cast_pose_m(&self, origin: &Origin, th: f64, angles: &[f64], out: &mut [f32]) -> bool {
+        const BLOCK: usize = 64;
         let Origin::Row(start) = *origin else {
             return false;
         };
@@ -224,13 +231,27 @@ impl Kernel for Lut {
             return false;
         };
         let (unit_m, max_m) = (self.unit_m, self.frame.max_range_m as f32);
-        for (b, o) in beams.iter().zip(out.iter_mut()) {
-            let k = (wrap_positive(th + b.angle) * self.bins_per_rad + 0.5) as usize;
-            let k = if k >= self.bins { k - self.bins } else { k };
-            *o = match row.get(k) {
-                Some(&v) if v < u16::MAX && b.finite => f32::from(v) * unit_m,
-                _ => max_m,
-            };
+        let bins = self.bins as f64;
+        let mut ks = [0_u32; BLOCK];
+        for (ab, ob) in angles.chunks(BLOCK).zip(out.chunks_mut(BLOCK)) {
+            let ks = &mut ks[..ab.len()];
+            for (k, &a) in ks.iter_mut().zip(ab) {
+                // th + a is in (−2π, 2π]: the wrap of `wrap_positive`, written as
+                // selects; then x is in [0.5, B + 0.5), and [B, B + 0.5) is bin 0.
+                let s = th + a;
+                let s = s + if s < 0.0 { TAU } else { 0.0 };
+                let s = s - if s >= TAU { TAU } else { 0.0 };
+                let x = s * self.bins_per_rad + 0.5;
+                *k = crate::num::floor_index(x - if x < bins { 0.0 } else { bins });
+            }
+            for (o, &k) in ob.iter_mut().zip(ks.iter()) {
+                let v = row.get(k as usize).copied().unwrap_or(u16::MAX);
+                *o = if v < u16::MAX {
+                    f32::from(v) * unit_m
+                } else {
+                    max_m
+                };
+            }
         }
         true
     }
