@@ -73,6 +73,8 @@ pub struct Cddt {
     slices: Vec<Slice>,
     /// Bins over [0, π).
     half_bins: usize,
+    /// H / π.
+    bins_per_rad: f64,
     pruned: bool,
 }
 
@@ -109,6 +111,7 @@ impl Cddt {
             cells,
             slices,
             half_bins,
+            bins_per_rad: half_bins as f64 / PI,
             pruned,
         })
     }
@@ -229,7 +232,8 @@ impl Kernel for Cddt {
         if flipped {
             a -= PI;
         }
-        let mut k = (a * self.half_bins as f64 / PI + 0.5) as usize;
+        // a · H/π + 1/2 is in [0.5, H + 0.5) (no saturating cast: see crate::num).
+        let mut k = crate::num::floor_index(a * self.bins_per_rad + 0.5) as usize;
         if k >= self.half_bins {
             k = 0;
             flipped = !flipped;
