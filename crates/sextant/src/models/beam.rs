@@ -218,9 +218,13 @@ impl BeamTable {
         let w = self.width;
         let last = (w - 1) as f64;
         let mut acc = [0.0_f64; 4];
+        // Beams past the shorter slice are ignored (as a zip would); truncating first
+        // keeps the blocks of the two slices aligned.
+        let n = measured_cells.len().min(expected_m.len());
+        let (measured_cells, expected_m) = (&measured_cells[..n], &expected_m[..n]);
         let mut cols = [0_u32; BLOCK];
         for (zb, eb) in measured_cells.chunks(BLOCK).zip(expected_m.chunks(BLOCK)) {
-            let cols = &mut cols[..zb.len().min(eb.len())];
+            let cols = &mut cols[..zb.len()];
             for (c, &e) in cols.iter_mut().zip(eb) {
                 *c = nearest_cell(f64::from(e) * self.inv_cell_m, last);
             }
@@ -381,6 +385,26 @@ mod tests {
             let got = t.scan_log_likelihood(&z, &e);
             assert_abs_diff_eq!(got, plain, epsilon = 1e-12 * (1.0 + plain.abs()));
             assert_eq!(got.to_bits(), t.scan_log_likelihood(&z, &e).to_bits());
+            // Slices of different lengths: the beams past the shorter one are ignored.
+            if k >= 6 {
+                let short = t.scan_log_likelihood(&z[..k - 5], &e);
+                let short_plain: f64 = z[..k - 5]
+                    .iter()
+                    .zip(&e)
+                    .map(|(&zj, &ej)| {
+                        f64::from(t.log_prob[zj * 201 + t.cell_of_range(f64::from(ej))])
+                    })
+                    .sum();
+                assert_abs_diff_eq!(
+                    short,
+                    short_plain,
+                    epsilon = 1e-12 * (1.0 + short_plain.abs())
+                );
+                assert_eq!(
+                    short.to_bits(),
+                    t.scan_log_likelihood(&z, &e[..k - 5]).to_bits()
+                );
+            }
         }
     }
 
