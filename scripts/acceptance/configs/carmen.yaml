@@ -15,6 +15,13 @@
 # step (<= 0.3 m; backing up is slow) backwards and the scan picks the direction.
 # 40 m: campus is open ground, where a scan has 4-30 of its 360 returns within 20 m and
 # twice to four times that within 40 m; the walls far away were mapped from nearby.
+# alpha_max 0.4 (default 0.07): on open ground most beams are no-returns, also where the
+# map has a wall (foliage, glass, far surfaces seen at a slant), so a no-return must be
+# weak evidence. With 0.07 the ~90 no-returns of a campus scan pulled the heading 0.86 rad
+# off over scans 1053-1060 (error 8.8 m) until walls came back in view; with 0.4 campus
+# stays within 0.25 m except at the reference's own one-scan jumps. Raising alpha_max
+# leaves every other reading's likelihood ratio between particles unchanged (the mixture
+# is renormalised), so the other logs move by at most 0.0015 m.
 filter:
   particles: 2000
   beams: 121
@@ -28,6 +35,7 @@ motion:
 ray_casting:
   max_range_m: 40.0
 beam_model:
+  alpha_max: 0.4
   sigma_hit_m: 0.1
 recovery:
   enabled: false
