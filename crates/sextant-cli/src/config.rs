@@ -18,6 +18,7 @@ use sextant::models::{
     HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomAlphas, OdomDeltaParams,
     OffMap, PosePenalty, SpeedAwareParams, UnknownEndpoint, VelocityParams,
 };
+use sextant::odom_scale::OdomScaleConfig;
 use sextant::raycast::Backend;
 use sextant_io::SourceConfig;
 use std::path::Path;
@@ -543,6 +544,8 @@ pub struct OdometrySection {
     pub max_extrapolation_s: f64,
     /// Most scans waiting for odometry. Default 400.
     pub max_pending_scans: usize,
+    /// Online calibration of the odometry's scale.
+    pub scale_estimation: ScaleEstimationSection,
 }
 
 impl Default for OdometrySection {
@@ -551,6 +554,45 @@ impl Default for OdometrySection {
         Self {
             max_extrapolation_s: d.max_extrapolation_s,
             max_pending_scans: d.max_pending_scans,
+            scale_estimation: ScaleEstimationSection::default(),
+        }
+    }
+}
+
+/// `odometry.scale_estimation:` (see `sextant::odom_scale`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScaleEstimationSection {
+    /// Learn and apply the odometry's scale. Default true.
+    pub enabled: bool,
+    /// Odometry travel per window, m. Default 5.
+    pub window_m: f64,
+    /// Gain per window, (0, 1]. Default 0.3.
+    pub gain: f64,
+    /// Lowest scale, (0, 1]. Default 0.5.
+    pub min_scale: f64,
+    /// Highest scale, >= 1. Default 1.5.
+    pub max_scale: f64,
+    /// A step whose estimate departs this far from the scaled odometry ends the window, m.
+    /// Default 0.5.
+    pub max_jump_m: f64,
+    /// The scale's uncertainty before any window (a fraction, added to the translation
+    /// noise per metre while it lasts). Default 0.2.
+    pub prior_sigma: f64,
+}
+
+impl Default for ScaleEstimationSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default().odom_scale;
+        let c = d.unwrap_or_default();
+        Self {
+            enabled: d.is_some(),
+            window_m: c.window_m,
+            gain: c.gain,
+            min_scale: c.min_scale,
+            max_scale: c.max_scale,
+            max_jump_m: c.max_jump_m,
+            prior_sigma: c.prior_sigma,
         }
     }
 }
@@ -942,6 +984,17 @@ impl ConfigFile {
                 .map_or(Pose2::IDENTITY, |p| Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
             max_extrapolation_s: self.odometry.max_extrapolation_s,
             max_pending_scans: self.odometry.max_pending_scans,
+            odom_scale: {
+                let e = &self.odometry.scale_estimation;
+                e.enabled.then_some(OdomScaleConfig {
+                    window_m: e.window_m,
+                    gain: e.gain,
+                    min_scale: e.min_scale,
+                    max_scale: e.max_scale,
+                    max_jump_m: e.max_jump_m,
+                    prior_sigma: e.prior_sigma,
+                })
+            },
             kld: self.kld.enabled.then(|| self.kld.to_core()),
             recovery: self.recovery.enabled.then_some(RecoveryConfig {
                 alpha_slow: self.recovery.alpha_slow,

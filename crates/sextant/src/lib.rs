@@ -20,3 +20,4 @@ pub mod localizer;
 pub use localizer::{Localizer, LocalizerConfig, ScanResult, SharedLocalizer, UpdateReport};
 pub mod cluster;
 pub mod health;
+pub mod odom_scale;

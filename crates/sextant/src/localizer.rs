@@ -49,6 +49,7 @@ use crate::models::{
 };
 use crate::models::{LikelihoodField, LikelihoodFieldError, LikelihoodFieldParams};
 use crate::msg::{Event, LaserScan, Odometry, Stamp};
+use crate::odom_scale::{OdomScale, OdomScaleConfig};
 use crate::raycast::{Backend, RayCast, RayCastConfig, RayCastError};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -145,6 +146,12 @@ pub struct LocalizerConfig {
     pub beam_selection: BeamSelection,
     /// The sensor model used in tracking. By default the seed's beam model.
     pub sensor: SensorModel,
+    /// Online calibration of the odometry's scale ([`crate::odom_scale`]). By default on
+    /// ([`OdomScaleConfig::default`]): with ±20 % scale error (issue 6's slip experiment,
+    /// 2 runs each) the Spielberg runs track at 0.085–0.089 m where they diverged without
+    /// it, and the nominal f1tenth bags improve slightly (their odometry is off in scale
+    /// too). `None`: odometry as given.
+    pub odom_scale: Option<OdomScaleConfig>,
 }
 
 /// The sensor models a config can pick.
@@ -250,6 +257,7 @@ impl Default for LocalizerConfig {
             health: HealthConfig::default(),
             beam_selection: BeamSelection::default(),
             sensor: SensorModel::default(),
+            odom_scale: Some(OdomScaleConfig::default()),
         }
     }
 }
@@ -389,6 +397,7 @@ pub struct Localizer {
     tracking_field: Option<LikelihoodField>,
     global_field: Option<LikelihoodField>,
     ranges_f32: Vec<f32>,
+    odom_scale: Option<OdomScale>,
 }
 
 impl std::fmt::Debug for Localizer {
@@ -430,6 +439,9 @@ impl Localizer {
         }
         if !(config.max_extrapolation_s >= 0.0) {
             return bad("max_extrapolation_s", "must be >= 0");
+        }
+        if let Some(Err((field, reason))) = config.odom_scale.map(|c| c.validate()) {
+            return bad(field, reason);
         }
         let caster = config.backend.build(
             grid,
@@ -493,6 +505,7 @@ impl Localizer {
             global_field: None,
             grid: grid.clone(),
             ranges_f32: Vec::new(),
+            odom_scale: config.odom_scale.map(OdomScale::new),
         })
     }
 
@@ -584,6 +597,14 @@ impl Localizer {
         self.lost_scans = 0;
         self.reported = None;
         self.outweighed_scans = 0;
+        if let Some(s) = &mut self.odom_scale {
+            s.break_window();
+        }
+    }
+
+    /// The odometry scale applied to motion steps (1 without [`LocalizerConfig::odom_scale`]).
+    pub fn odom_scale(&self) -> f64 {
+        self.odom_scale.as_ref().map_or(1.0, OdomScale::scale)
     }
 
     /// Takes one odometry message; returns the scans it lets through.
@@ -738,19 +759,25 @@ impl Localizer {
                     .copied(),
             );
             knots.push(end);
+            let k = self.odom_scale();
+            let model = match &self.odom_scale {
+                Some(s) => self.config.motion.with_scale_uncertainty(s.uncertainty()),
+                None => self.config.motion,
+            };
             for w in knots.windows(2) {
                 let (a, b) = (w[0], w[1]);
                 let dt_s = b.stamp.secs_since(a.stamp);
                 if dt_s <= 0.0 {
                     continue;
                 }
+                let delta = a.pose.between(b.pose);
                 let step = OdomStep {
                     dt_s,
-                    speed_mps: 0.5 * (a.speed_mps + b.speed_mps),
+                    speed_mps: k * 0.5 * (a.speed_mps + b.speed_mps),
                     yaw_rate_rps: 0.5 * (a.yaw_rate_rps + b.yaw_rate_rps),
-                    delta: a.pose.between(b.pose),
+                    delta: Pose2::new(k * delta.x, k * delta.y, delta.theta),
                 };
-                self.filter.predict(&self.config.motion, &step);
+                self.filter.predict(&model, &step);
             }
         }
         self.reference = Some((t, Some(end)));
@@ -836,6 +863,15 @@ impl Localizer {
                 self.global_phase = false;
             }
             report.reinitialized = self.check_lost(scan.stamp, health);
+            let odom_now = self.reference.and_then(|(_, o)| o).map(|o| o.pose);
+            if let (Some(s), Some(odom)) = (&mut self.odom_scale, odom_now) {
+                // Only a tracked estimate teaches the scale; a re-initialisation breaks
+                // the window (reset_belief_state).
+                let trusted = !self.global_phase
+                    && !report.reinitialized
+                    && health.state != HealthState::Lost;
+                s.observe(estimate.pose, odom, trusted);
+            }
             if let (Some(t0), Some(c)) = (started, self.clock.as_ref()) {
                 report.update_ns = Some(c().saturating_sub(t0));
             }

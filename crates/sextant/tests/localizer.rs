@@ -59,6 +59,16 @@ struct Stream {
 }
 
 fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
+    make_stream_scaled(duration_s, base_from_laser, seed, 1.03)
+}
+
+/// [`make_stream`] with the odometry's speed `odom_scale` times the truth's.
+fn make_stream_scaled(
+    duration_s: f64,
+    base_from_laser: Pose2,
+    seed: u64,
+    odom_scale: f64,
+) -> Stream {
     let map = world_map();
     let caster = ExactCaster::new(
         &map,
@@ -72,7 +82,8 @@ fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
     let range_noise = Normal::new(0.0, 0.01).unwrap();
     let speed_noise = Normal::new(0.0, 0.02).unwrap();
     let yaw_noise = Normal::new(0.0, 0.01).unwrap();
-    // Odometry: 50 Hz, 3 % scale error, a yaw-rate bias, white noise; dead reckoning.
+    // Odometry: 50 Hz, a scale error (3 % in make_stream), a yaw-rate bias, white noise;
+    // dead reckoning.
     let mut odometry = Vec::new();
     let mut odom_pose = Pose2::IDENTITY;
     let dt = 0.02;
@@ -80,7 +91,7 @@ fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
     for k in 0..=n_odom {
         let t = k as f64 * dt;
         let (_, v, w) = truth_at(t);
-        let v_meas = 1.03 * v + speed_noise.sample(&mut rng);
+        let v_meas = odom_scale * v + speed_noise.sample(&mut rng);
         let w_meas = w + 0.01 + yaw_noise.sample(&mut rng);
         if k > 0 {
             odom_pose = odom_pose.compose(sextant::localizer::arc_delta(v_meas, w_meas, dt));
@@ -216,6 +227,40 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
         worst_p < 0.05 && worst_h < 1f64.to_radians(),
         "after convergence: worst {worst_p} m, {worst_h} rad"
     );
+}
+
+#[test]
+fn learns_a_twenty_percent_odometry_scale_error() {
+    // The odometry reports 1.2 times the true motion: the scale to learn is 1 / 1.2.
+    let s = make_stream_scaled(30.0, Pose2::IDENTITY, 4, 1.2);
+    let mut loc = Localizer::new(&world_map(), config(Pose2::IDENTITY), 9).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    let errs = errors(&run_sequential(&mut loc, &s), &s);
+    let learned = loc.odom_scale();
+    let worst_late = errs
+        .iter()
+        .filter(|e| e.0 > 15.0)
+        .map(|e| e.1)
+        .fold(0.0, f64::max);
+    eprintln!("learned scale {learned}; worst error after 15 s {worst_late} m");
+    // About 36 m of odometry in 5 m windows; each window's ratio is the estimate's chord
+    // over the odometry's, so the estimate's few-cm errors over a 4 m chord allow ~2 %.
+    assert!((learned - 1.0 / 1.2).abs() < 0.02, "learned {learned}");
+    assert!(worst_late < 0.05, "worst error after 15 s: {worst_late} m");
+    // Without the calibration the scale stays 1.
+    let mut off = Localizer::new(
+        &world_map(),
+        LocalizerConfig {
+            odom_scale: None,
+            ..config(Pose2::IDENTITY)
+        },
+        9,
+    )
+    .unwrap();
+    off.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    run_sequential(&mut off, &s);
+    assert_eq!(off.odom_scale(), 1.0);
 }
 
 #[test]
@@ -417,6 +462,8 @@ fn extrapolation_follows_the_twist() {
             motion: sextant::models::MotionModel::Velocity(
                 sextant::models::VelocityParams::noiseless(),
             ),
+            // The scale calibration's prior uncertainty would add translation noise.
+            odom_scale: None,
             ..Default::default()
         },
         1,

@@ -611,6 +611,39 @@ fn normal<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
 }
 
 impl MotionModel {
+    /// This model with a scale uncertainty `frac` (a fraction of the distance travelled)
+    /// added in quadrature to its translation noise per metre: `trans_per_m` (odometry
+    /// delta), `sigma_v_frac` (velocity), α3 += frac² (differential, omni: α3 is a
+    /// variance coefficient), `alpha3` (speed-aware). Used while the odometry's scale is
+    /// still being learned ([`crate::odom_scale`]).
+    pub fn with_scale_uncertainty(self, frac: f64) -> Self {
+        if !(frac.is_finite() && frac > 0.0) {
+            return self;
+        }
+        match self {
+            MotionModel::Velocity(mut p) => {
+                p.sigma_v_frac = p.sigma_v_frac.hypot(frac);
+                MotionModel::Velocity(p)
+            }
+            MotionModel::OdomDelta(mut p) => {
+                p.trans_per_m = p.trans_per_m.hypot(frac);
+                MotionModel::OdomDelta(p)
+            }
+            MotionModel::Differential(mut a) => {
+                a.alpha3 += frac * frac;
+                MotionModel::Differential(a)
+            }
+            MotionModel::Omni(mut a) => {
+                a.alpha3 += frac * frac;
+                MotionModel::Omni(a)
+            }
+            MotionModel::SpeedAware(mut p) => {
+                p.alpha3 = p.alpha3.hypot(frac);
+                MotionModel::SpeedAware(p)
+            }
+        }
+    }
+
     /// Samples the pose after `step` from `pose` (the per-pose kernel).
     pub fn sample<R: Rng + ?Sized>(&self, pose: Pose2, step: &OdomStep, rng: &mut R) -> Pose2 {
         match self {
@@ -1171,5 +1204,37 @@ mod tests {
                 .is_ok()
         );
         assert!(MotionModel::default().validate().is_ok());
+    }
+
+    #[test]
+    fn scale_uncertainty_adds_translation_noise_in_quadrature() {
+        let u = 0.2;
+        match MotionModel::OdomDelta(OdomDeltaParams::default()).with_scale_uncertainty(u) {
+            MotionModel::OdomDelta(p) => {
+                let d = OdomDeltaParams::default();
+                assert!((p.trans_per_m - (d.trans_per_m.powi(2) + u * u).sqrt()).abs() < 1e-12);
+                assert_eq!(p.rot_per_rad, d.rot_per_rad);
+            }
+            m => panic!("{m:?}"),
+        }
+        match MotionModel::Velocity(VelocityParams::default()).with_scale_uncertainty(u) {
+            MotionModel::Velocity(p) => {
+                let d = VelocityParams::default();
+                assert!((p.sigma_v_frac - d.sigma_v_frac.hypot(u)).abs() < 1e-12);
+                assert_eq!(p.sigma_theta_rad, d.sigma_theta_rad);
+            }
+            m => panic!("{m:?}"),
+        }
+        match MotionModel::Differential(OdomAlphas::default()).with_scale_uncertainty(u) {
+            MotionModel::Differential(a) => {
+                assert!((a.alpha3 - (OdomAlphas::default().alpha3 + u * u)).abs() < 1e-12)
+            }
+            m => panic!("{m:?}"),
+        }
+        // Zero, negative or NaN uncertainty: the model unchanged.
+        for bad in [0.0, -0.1, f64::NAN] {
+            let m = MotionModel::SpeedAware(SpeedAwareParams::default());
+            assert_eq!(m.with_scale_uncertainty(bad), m);
+        }
     }
 }

@@ -1,0 +1,357 @@
+//! Online calibration of the odometry's scale: how far the robot really goes per metre
+//! the wheels report.
+//!
+//! Wheel odometry that is off in scale (tyre wear, slip, a wrong wheel radius: the slip
+//! experiment of issue 6 uses ±20 %) biases every motion step the same way. Where the
+//! scan pins the robot down along its motion (a curve, a feature), the filter corrects the
+//! bias scan by scan; where it cannot (a long straight corridor, a race track's straight),
+//! the estimate follows the odometry and drifts at the odometry's error rate. This module
+//! learns the scale where the map can tell, and the localizer applies it everywhere.
+//!
+//! # Estimator
+//! Over a window of scans in which the odometry reports at least `window_m` of travel,
+//! compare the chord of the **estimate** with the chord of the **raw odometry** (both the
+//! translation between the window's first and last pose, in the first pose's frame):
+//!
+//! ```text
+//!   r = |t(E_a⁻¹ ⊕ E_b)| / |t(O_a⁻¹ ⊕ O_b)|,      ŝ ← ŝ + g · (r − ŝ)
+//! ```
+//!
+//! The filter moves its particles by ŝ × the odometry, so:
+//! - where the scan constrains the motion, the estimate follows the true motion and r is
+//!   the true scale: ŝ moves towards it with gain g per window;
+//! - where it does not, the estimate follows ŝ × the odometry and r = ŝ: nothing changes.
+//!   The estimator cannot learn a wrong scale from places that carry no information.
+//!
+//! Chords, not path lengths, so that per-scan jitter of the estimate enters only through
+//! the window's two end poses. A window is dropped (and a new one started) when the
+//! estimate jumps (a step that differs from ŝ × the odometry step by more than
+//! `max_jump_m`: a cluster switch, a relocalisation), when the chord is shorter than half
+//! the window (turning on the spot), when r falls outside `[min_scale, max_scale]`, or when
+//! the caller says the estimate is not to be trusted (not tracking, health `lost`).
+
+use crate::geom::Pose2;
+
+/// Settings of [`OdomScale`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdomScaleConfig {
+    /// Odometry travel per window, metres. By default 5.
+    pub window_m: f64,
+    /// Gain per window, in (0, 1]. By default 0.3 (about three windows to adapt).
+    pub gain: f64,
+    /// Lowest scale accepted and applied. By default 0.5.
+    pub min_scale: f64,
+    /// Highest scale accepted and applied. By default 1.5.
+    pub max_scale: f64,
+    /// A step whose estimate moved this much more or less than ŝ × its odometry ends the
+    /// window, metres. By default 0.5.
+    pub max_jump_m: f64,
+    /// The scale's uncertainty before any window, as a fraction. By default 0.2 (the ±20 %
+    /// of issue 6's slip experiment).
+    pub prior_sigma: f64,
+}
+
+impl Default for OdomScaleConfig {
+    fn default() -> Self {
+        Self {
+            window_m: 5.0,
+            gain: 0.3,
+            min_scale: 0.5,
+            max_scale: 1.5,
+            max_jump_m: 0.5,
+            prior_sigma: 0.2,
+        }
+    }
+}
+
+impl OdomScaleConfig {
+    /// Checks the ranges; the error names the field (`odom_scale.…`) and the rule.
+    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
+        if !(self.window_m.is_finite() && self.window_m > 0.0) {
+            return Err(("odom_scale.window_m", "must be finite and > 0"));
+        }
+        if !(self.gain > 0.0 && self.gain <= 1.0) {
+            return Err(("odom_scale.gain", "must be in (0, 1]"));
+        }
+        if !(self.min_scale > 0.0 && self.min_scale <= 1.0) {
+            return Err(("odom_scale.min_scale", "must be in (0, 1]"));
+        }
+        if !(self.max_scale >= 1.0 && self.max_scale.is_finite()) {
+            return Err(("odom_scale.max_scale", "must be finite and >= 1"));
+        }
+        if !(self.max_jump_m.is_finite() && self.max_jump_m > 0.0) {
+            return Err(("odom_scale.max_jump_m", "must be finite and > 0"));
+        }
+        if !(self.prior_sigma.is_finite() && self.prior_sigma >= 0.0) {
+            return Err(("odom_scale.prior_sigma", "must be finite and >= 0"));
+        }
+        Ok(())
+    }
+}
+
+/// The running scale estimate (see the module docs).
+#[derive(Debug, Clone)]
+pub struct OdomScale {
+    config: OdomScaleConfig,
+    scale: f64,
+    /// How far the scale may still be off, as a fraction (see [`Self::uncertainty`]).
+    uncertainty: f64,
+    /// Estimate and raw odometry at the window's start.
+    anchor: Option<(Pose2, Pose2)>,
+    /// Estimate and raw odometry at the previous scan.
+    last: Option<(Pose2, Pose2)>,
+    travel_m: f64,
+    windows: u64,
+    /// The last [`MEDIAN_OF`] window ratios, newest last.
+    recent: Vec<f64>,
+}
+
+/// The scale moves towards the median of this many recent window ratios.
+pub const MEDIAN_OF: usize = 3;
+
+impl OdomScale {
+    /// Starts at scale 1.
+    pub fn new(config: OdomScaleConfig) -> Self {
+        Self {
+            config,
+            scale: 1.0,
+            uncertainty: config.prior_sigma,
+            anchor: None,
+            last: None,
+            travel_m: 0.0,
+            windows: 0,
+            recent: Vec::with_capacity(MEDIAN_OF),
+        }
+    }
+
+    /// The scale to apply to odometry translations (and speeds).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// How far the scale may still be off, as a fraction of the distance: `prior_sigma` at
+    /// first, then an average (gain g per window) of |median ratio − ŝ| before each
+    /// update. The localizer adds it to the motion model's translation noise, so that
+    /// while the scale is unlearned the cloud is wide enough along the motion for the scan
+    /// to correct it.
+    pub fn uncertainty(&self) -> f64 {
+        self.uncertainty
+    }
+
+    /// Windows that updated the scale so far.
+    pub fn windows(&self) -> u64 {
+        self.windows
+    }
+
+    /// Forgets the current window (a re-initialisation); the scale is kept.
+    pub fn break_window(&mut self) {
+        self.anchor = None;
+        self.last = None;
+        self.travel_m = 0.0;
+    }
+
+    /// Takes the reported estimate and the raw (unscaled) odometry pose at one scan;
+    /// `trusted`: whether the estimate may teach the scale.
+    pub fn observe(&mut self, estimate: Pose2, odom: Pose2, trusted: bool) {
+        if !(trusted && estimate.is_finite() && odom.is_finite()) {
+            self.break_window();
+            return;
+        }
+        let Some((last_est, last_odom)) = self.last else {
+            self.start(estimate, odom);
+            return;
+        };
+        let step_odom = last_odom.between(odom);
+        let step_est = last_est.between(estimate);
+        let jump =
+            (step_est.x - self.scale * step_odom.x).hypot(step_est.y - self.scale * step_odom.y);
+        if jump > self.config.max_jump_m {
+            self.start(estimate, odom);
+            return;
+        }
+        self.last = Some((estimate, odom));
+        self.travel_m += step_odom.x.hypot(step_odom.y);
+        if self.travel_m < self.config.window_m {
+            return;
+        }
+        let (a_est, a_odom) = self.anchor.unwrap_or((estimate, odom));
+        let chord_odom = a_odom.between(odom);
+        let chord_est = a_est.between(estimate);
+        let odom_m = chord_odom.x.hypot(chord_odom.y);
+        if odom_m >= 0.5 * self.config.window_m {
+            let r = chord_est.x.hypot(chord_est.y) / odom_m;
+            let c = &self.config;
+            if (c.min_scale..=c.max_scale).contains(&r) {
+                if self.recent.len() == MEDIAN_OF {
+                    self.recent.remove(0);
+                }
+                self.recent.push(r);
+                let target = median(&self.recent);
+                // A running mean over the first windows, then the gain.
+                let gain = c.gain.max(1.0 / (self.windows + 1) as f64);
+                self.uncertainty += c.gain * ((target - self.scale).abs() - self.uncertainty);
+                self.scale =
+                    (self.scale + gain * (target - self.scale)).clamp(c.min_scale, c.max_scale);
+                self.windows += 1;
+            }
+        }
+        self.start(estimate, odom);
+    }
+
+    #[inline]
+    fn start(&mut self, estimate: Pose2, odom: Pose2) {
+        self.anchor = Some((estimate, odom));
+        self.last = Some((estimate, odom));
+        self.travel_m = 0.0;
+    }
+}
+
+/// Median of a few values (the mean of the middle two for an even count).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Drives a circle of radius 10 m in 0.1 m steps; the odometry reports `odom_factor`
+    /// times the true steps; the "estimate" is `estimate(true pose, scaled odometry pose)`.
+    fn drive(
+        s: &mut OdomScale,
+        odom_factor: f64,
+        steps: usize,
+        estimate: impl Fn(Pose2, Pose2) -> Pose2,
+    ) {
+        let step_true = Pose2::new(0.1, 0.0, 0.01);
+        let (mut truth, mut odom, mut dead) = (Pose2::IDENTITY, Pose2::IDENTITY, Pose2::IDENTITY);
+        for _ in 0..steps {
+            truth = truth * step_true;
+            let step_odom = Pose2::new(0.1 * odom_factor, 0.0, 0.01);
+            odom = odom * step_odom;
+            // Dead reckoning with the current scale: what the filter predicts.
+            dead = dead * Pose2::new(step_odom.x * s.scale(), 0.0, 0.01);
+            s.observe(estimate(truth, dead), odom, true);
+        }
+    }
+
+    #[test]
+    fn learns_the_scale_where_the_estimate_follows_the_truth() {
+        // The odometry reports 0.8 of the motion: the true scale is 1.25.
+        let mut s = OdomScale::new(OdomScaleConfig::default());
+        drive(&mut s, 0.8, 2000, |truth, _| truth);
+        assert!((s.scale() - 1.25).abs() < 1e-6, "{}", s.scale());
+        // 160 m of odometry in 5 m windows (6 m chords of the 10 m circle): 32 windows.
+        assert!(s.windows() >= 30, "{}", s.windows());
+        // 1.2 reported: 1/1.2.
+        let mut s = OdomScale::new(OdomScaleConfig::default());
+        drive(&mut s, 1.2, 2000, |truth, _| truth);
+        assert!((s.scale() - 1.0 / 1.2).abs() < 1e-6, "{}", s.scale());
+    }
+
+    #[test]
+    fn learns_nothing_where_the_estimate_only_follows_the_odometry() {
+        let mut s = OdomScale::new(OdomScaleConfig::default());
+        drive(&mut s, 0.8, 2000, |_, dead| dead);
+        assert!((s.scale() - 1.0).abs() < 1e-9, "{}", s.scale());
+    }
+
+    /// Straight windows of 5 m of odometry in 0.1 m steps, the estimate `ratio`× as far
+    /// in each, from `at` (odometry, estimate); returns where they end.
+    fn straight_windows(s: &mut OdomScale, ratios: &[f64], mut at: (f64, f64)) -> (f64, f64) {
+        for &ratio in ratios {
+            for _ in 0..50 {
+                at = (at.0 + 0.1, at.1 + 0.1 * ratio);
+                s.observe(Pose2::new(at.1, 0.0, 0.0), Pose2::new(at.0, 0.0, 0.0), true);
+            }
+        }
+        at
+    }
+
+    #[test]
+    fn windows_move_the_scale_to_the_median_ratio() {
+        // Just under 5 m, so that fifty 0.1 m steps (summed in floating point) close one.
+        let c = OdomScaleConfig {
+            window_m: 4.95,
+            ..OdomScaleConfig::default()
+        };
+        let mut s = OdomScale::new(c);
+        assert_eq!(s.uncertainty(), c.prior_sigma);
+        s.observe(Pose2::IDENTITY, Pose2::IDENTITY, true);
+        // The first window sets the scale to its ratio (a running mean at first).
+        let at = straight_windows(&mut s, &[1.1], (0.0, 0.0));
+        assert_eq!(s.windows(), 1);
+        assert!((s.scale() - 1.1).abs() < 1e-9, "{}", s.scale());
+        let u1 = c.prior_sigma + c.gain * (0.1 - c.prior_sigma);
+        assert!((s.uncertainty() - u1).abs() < 1e-9, "{}", s.uncertainty());
+        // The second: half way to the median of (1.1, 1.3) = 1.2.
+        let at = straight_windows(&mut s, &[1.3], at);
+        assert!((s.scale() - 1.15).abs() < 1e-9, "{}", s.scale());
+        // Third: a third of the way (1/3 > the gain 0.3) to the median of (1.1, 1.3, 1.2).
+        let at = straight_windows(&mut s, &[1.2], at);
+        assert!(
+            (s.scale() - (1.15 + (1.2 - 1.15) / 3.0)).abs() < 1e-9,
+            "{}",
+            s.scale()
+        );
+        // One outlier window among three agreeing ones leaves the median where it was.
+        straight_windows(&mut s, &[1.2, 1.2, 1.2, 0.9], at);
+        let before = s.scale();
+        assert!((before - 1.2).abs() < 0.02, "{before}");
+        assert_eq!(s.windows(), 7);
+    }
+
+    #[test]
+    fn jumps_untrusted_scans_and_bad_input_end_the_window() {
+        let mut s = OdomScale::new(OdomScaleConfig::default());
+        let mut odom = Pose2::IDENTITY;
+        s.observe(Pose2::IDENTITY, odom, true);
+        for i in 1..=60 {
+            odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
+            // A 2 m jump of the estimate at step 30 (a relocalisation), else 1.5× the odometry.
+            let jump = if i >= 30 { 2.0 } else { 0.0 };
+            s.observe(Pose2::new(0.15 * i as f64 + jump, 0.0, 0.0), odom, true);
+        }
+        // The window over the jump was dropped; the one after it is 3 m long: no update.
+        assert_eq!(s.windows(), 0);
+        assert_eq!(s.scale(), 1.0);
+        // Untrusted scans and NaN poses never update and never panic.
+        for i in 0..200 {
+            let p = Pose2::new(0.2 * i as f64, 0.0, 0.0);
+            s.observe(p, Pose2::new(0.1 * i as f64, 0.0, 0.0), false);
+            s.observe(Pose2::new(f64::NAN, 0.0, 0.0), p, true);
+        }
+        assert_eq!(s.windows(), 0);
+        assert_eq!(s.scale(), 1.0);
+    }
+
+    #[test]
+    fn ratios_out_of_range_are_ignored_and_the_scale_is_clamped() {
+        let c = OdomScaleConfig {
+            max_jump_m: 10.0,
+            ..OdomScaleConfig::default()
+        };
+        let mut s = OdomScale::new(c);
+        let mut odom = Pose2::IDENTITY;
+        s.observe(Pose2::IDENTITY, odom, true);
+        for i in 1..=50 {
+            odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
+            s.observe(Pose2::new(0.3 * i as f64, 0.0, 0.0), odom, true);
+        }
+        // r = 3 is outside [0.5, 1.5].
+        assert_eq!(s.windows(), 0);
+        let bad = OdomScaleConfig {
+            gain: 0.0,
+            ..OdomScaleConfig::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().0, "odom_scale.gain");
+        assert!(OdomScaleConfig::default().validate().is_ok());
+    }
+}
