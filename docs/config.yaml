@@ -83,7 +83,7 @@ odometry:
   scale_estimation:            # learn the odometry's scale where the scan constrains the motion
     enabled: true
     window_m: 5.0              # odometry travel per window, m: ratio of estimate chord to odometry chord
-    gain: 0.3                  # per window, towards the median of the last 3 ratios (a running mean at first)
+    gain: 0.3                  # per window, towards the median of the last 5 ratios (a running mean at first)
     min_scale: 0.5
     max_scale: 1.5
     max_jump_m: 0.5            # an estimate step this far from the scaled odometry step ends the window

@@ -148,9 +148,10 @@ pub struct LocalizerConfig {
     pub sensor: SensorModel,
     /// Online calibration of the odometry's scale ([`crate::odom_scale`]). By default on
     /// ([`OdomScaleConfig::default`]): with ±20 % scale error (issue 6's slip experiment,
-    /// 2 runs each) the Spielberg runs track at 0.085–0.089 m where they diverged without
-    /// it, and the nominal f1tenth bags improve slightly (their odometry is off in scale
-    /// too). `None`: odometry as given.
+    /// 4 runs per map) 3 of 4 runs on Spielberg and on Levine track within 0.025–0.091 m,
+    /// where all 8 diverged without it (medians 43 m and 10.7 m), and the nominal f1tenth
+    /// bags improve slightly (their odometry is off in scale too). `None`: odometry as
+    /// given.
     pub odom_scale: Option<OdomScaleConfig>,
 }
 

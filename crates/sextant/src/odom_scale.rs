@@ -14,8 +14,10 @@
 //! translation between the window's first and last pose, in the first pose's frame):
 //!
 //! ```text
-//!   r = |t(E_a⁻¹ ⊕ E_b)| / |t(O_a⁻¹ ⊕ O_b)|,      ŝ ← ŝ + g · (r − ŝ)
+//!   r = |t(E_a⁻¹ ⊕ E_b)| / |t(O_a⁻¹ ⊕ O_b)|,      ŝ ← ŝ + g · (median(r, last 5) − ŝ)
 //! ```
+//!
+//! with g = max(gain, 1 / windows so far): a running mean over the first windows.
 //!
 //! The filter moves its particles by ŝ × the odometry, so:
 //! - where the scan constrains the motion, the estimate follows the true motion and r is
@@ -106,8 +108,12 @@ pub struct OdomScale {
     recent: Vec<f64>,
 }
 
-/// The scale moves towards the median of this many recent window ratios.
-pub const MEDIAN_OF: usize = 3;
+/// The scale moves towards the median of this many recent window ratios. Five, not three:
+/// on Levine's corridors a window ratio is off by 10–15 % every few windows (two of three
+/// at times), and with three the slip runs at 0.8× odometry drifted 0.5 m along a
+/// corridor, were declared lost and re-initialised onto the wrong corridor (Levine 1 of 4
+/// runs ≤ 0.1 m with three, 3 of 4 with five).
+pub const MEDIAN_OF: usize = 5;
 
 impl OdomScale {
     /// Starts at scale 1.
@@ -301,11 +307,20 @@ mod tests {
             "{}",
             s.scale()
         );
-        // One outlier window among three agreeing ones leaves the median where it was.
-        straight_windows(&mut s, &[1.2, 1.2, 1.2, 0.9], at);
-        let before = s.scale();
-        assert!((before - 1.2).abs() < 0.02, "{before}");
-        assert_eq!(s.windows(), 7);
+        // Two outlier windows among the last five leave the median at 1.2: the scale keeps
+        // moving towards 1.2, not towards them.
+        let at = straight_windows(&mut s, &[1.2, 1.2, 1.2], at);
+        let mut before = s.scale();
+        straight_windows(&mut s, &[0.9, 1.45], at);
+        assert_eq!(s.windows(), 8);
+        for _ in 0..2 {
+            before += c.gain * (1.2 - before);
+        }
+        assert!(
+            (s.scale() - before).abs() < 1e-9,
+            "{} vs {before}",
+            s.scale()
+        );
     }
 
     #[test]
