@@ -204,7 +204,6 @@ impl OdomScale {
         self.start(estimate, odom);
     }
 
-    #[inline]
     fn start(&mut self, estimate: Pose2, odom: Pose2) {
         self.anchor = Some((estimate, odom));
         self.last = Some((estimate, odom));
