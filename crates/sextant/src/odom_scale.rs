@@ -196,8 +196,8 @@ impl OdomScale {
                 // A running mean over the first windows, then the gain.
                 let gain = c.gain.max(1.0 / (self.windows + 1) as f64);
                 self.uncertainty += c.gain * ((target - self.scale).abs() - self.uncertainty);
-                self.scale =
-                    (self.scale + gain * (target - self.scale)).clamp(c.min_scale, c.max_scale);
+                // Both in [min_scale, max_scale] and gain ≤ 1: the result stays in range.
+                self.scale += gain * (target - self.scale);
                 self.windows += 1;
             }
         }
@@ -268,7 +268,8 @@ mod tests {
         assert!((s.scale() - 1.0).abs() < 1e-9, "{}", s.scale());
     }
 
-    /// Straight windows of 5 m of odometry in 0.1 m steps, the estimate `ratio`× as far
+    /// Straight windows of fifty 0.1 m odometry steps (summed in floating point, just under
+    /// 5 m: the tests' windows are 4.95 m), the estimate `ratio`× as far
     /// in each, from `at` (odometry, estimate); returns where they end.
     fn straight_windows(s: &mut OdomScale, ratios: &[f64], mut at: (f64, f64)) -> (f64, f64) {
         for &ratio in ratios {
@@ -282,11 +283,7 @@ mod tests {
 
     #[test]
     fn windows_move_the_scale_to_the_median_ratio() {
-        // Just under 5 m, so that fifty 0.1 m steps (summed in floating point) close one.
-        let c = OdomScaleConfig {
-            window_m: 4.95,
-            ..OdomScaleConfig::default()
-        };
+        let c = config_of_windows(OdomScaleConfig::default().max_jump_m);
         let mut s = OdomScale::new(c);
         assert_eq!(s.uncertainty(), c.prior_sigma);
         s.observe(Pose2::IDENTITY, Pose2::IDENTITY, true);
@@ -322,45 +319,57 @@ mod tests {
         );
     }
 
+    /// [`OdomScaleConfig::default`] with windows just under 5 m (see [`straight_windows`]).
+    fn config_of_windows(max_jump_m: f64) -> OdomScaleConfig {
+        OdomScaleConfig {
+            window_m: 4.95,
+            max_jump_m,
+            ..OdomScaleConfig::default()
+        }
+    }
+
     #[test]
     fn jumps_untrusted_scans_and_bad_input_end_the_window() {
-        let mut s = OdomScale::new(OdomScaleConfig::default());
-        let mut odom = Pose2::IDENTITY;
-        s.observe(Pose2::IDENTITY, odom, true);
-        for i in 1..=60 {
-            odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
-            // A 2 m jump of the estimate at step 30 (a relocalisation), else 1.5× the odometry.
-            let jump = if i >= 30 { 2.0 } else { 0.0 };
-            s.observe(Pose2::new(0.15 * i as f64 + jump, 0.0, 0.0), odom, true);
+        let mut s = OdomScale::new(config_of_windows(0.5));
+        s.observe(Pose2::IDENTITY, Pose2::IDENTITY, true);
+        // 1.1× the odometry, with a 0.6 m jump of the estimate at step 45 (a
+        // relocalisation). Kept, the window would close at step 50 with r = 1.22; dropped,
+        // the next one starts at step 45 and is still open at step 90.
+        for i in 1..=90 {
+            let odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
+            let jump = if i >= 45 { 0.6 } else { 0.0 };
+            s.observe(Pose2::new(0.11 * i as f64 + jump, 0.0, 0.0), odom, true);
         }
-        // The window over the jump was dropped; the one after it is 3 m long: no update.
         assert_eq!(s.windows(), 0);
         assert_eq!(s.scale(), 1.0);
+        for i in 91..=100 {
+            let odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
+            s.observe(Pose2::new(0.11 * i as f64 + 0.6, 0.0, 0.0), odom, true);
+        }
+        assert_eq!(s.windows(), 1);
+        assert!((s.scale() - 1.1).abs() < 1e-9, "{}", s.scale());
         // Untrusted scans and NaN poses never update and never panic.
         for i in 0..200 {
             let p = Pose2::new(0.2 * i as f64, 0.0, 0.0);
             s.observe(p, Pose2::new(0.1 * i as f64, 0.0, 0.0), false);
             s.observe(Pose2::new(f64::NAN, 0.0, 0.0), p, true);
+            s.observe(p, Pose2::new(f64::INFINITY, 0.0, 0.0), true);
         }
-        assert_eq!(s.windows(), 0);
-        assert_eq!(s.scale(), 1.0);
+        assert_eq!(s.windows(), 1);
+        assert!((s.scale() - 1.1).abs() < 1e-9, "{}", s.scale());
     }
 
     #[test]
-    fn ratios_out_of_range_are_ignored_and_the_scale_is_clamped() {
-        let c = OdomScaleConfig {
-            max_jump_m: 10.0,
-            ..OdomScaleConfig::default()
-        };
-        let mut s = OdomScale::new(c);
-        let mut odom = Pose2::IDENTITY;
-        s.observe(Pose2::IDENTITY, odom, true);
-        for i in 1..=50 {
-            odom = Pose2::new(0.1 * i as f64, 0.0, 0.0);
-            s.observe(Pose2::new(0.3 * i as f64, 0.0, 0.0), odom, true);
-        }
-        // r = 3 is outside [0.5, 1.5].
+    fn ratios_out_of_range_are_ignored() {
+        let mut s = OdomScale::new(config_of_windows(10.0));
+        s.observe(Pose2::IDENTITY, Pose2::IDENTITY, true);
+        // r = 3 and r = 0.3 are outside [0.5, 1.5]; then one window at r = 1.2 counts.
+        let at = straight_windows(&mut s, &[3.0, 0.3], (0.0, 0.0));
         assert_eq!(s.windows(), 0);
+        assert_eq!(s.scale(), 1.0);
+        straight_windows(&mut s, &[1.2], at);
+        assert_eq!(s.windows(), 1);
+        assert!((s.scale() - 1.2).abs() < 1e-9, "{}", s.scale());
         let bad = OdomScaleConfig {
             gain: 0.0,
             ..OdomScaleConfig::default()

@@ -248,7 +248,7 @@ fn learns_a_twenty_percent_odometry_scale_error() {
     // over the odometry's, so the estimate's few-cm errors over a 4 m chord allow ~2 %.
     assert!((learned - 1.0 / 1.2).abs() < 0.02, "learned {learned}");
     assert!(worst_late < 0.05, "worst error after 15 s: {worst_late} m");
-    // Without the calibration the scale stays 1.
+    // Without the calibration the scale stays 1 and the error is larger.
     let mut off = Localizer::new(
         &world_map(),
         LocalizerConfig {
@@ -259,8 +259,15 @@ fn learns_a_twenty_percent_odometry_scale_error() {
     )
     .unwrap();
     off.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
-    run_sequential(&mut off, &s);
+    let errs_off = errors(&run_sequential(&mut off, &s), &s);
     assert_eq!(off.odom_scale(), 1.0);
+    let worst_off = errs_off
+        .iter()
+        .filter(|e| e.0 > 15.0)
+        .map(|e| e.1)
+        .fold(0.0, f64::max);
+    eprintln!("without the calibration: worst error after 15 s {worst_off} m");
+    assert!(worst_off > 3.0 * worst_late, "{worst_off} vs {worst_late}");
 }
 
 #[test]
