@@ -124,6 +124,26 @@ global:                        # global localization (--global) and re-initialis
   squash: 0.1                  # exponent on the scan likelihood while global (softer: aliased places survive)
   min_particles: 2000          # fewest particles while global
   likelihood_field: true       # weigh with sensor_model.likelihood_field while global (false: the tracking sensor)
+  search:                      # seed the global set from a scan-matching search of the first scan
+    enabled: true              # false: a uniform start over the free space
+    block_cells: 4             # coarse level: laser positions in blocks of this many cells a side
+    heading_step_deg: 1.5      # coarse level: heading step, degrees
+    max_beams: 60              # coarse level: beams used (evenly spaced)
+    candidates: 6000           # (block, heading) pairs refined at cell and step/3 resolution
+    hypotheses: 1500           # best poses kept after suppression
+    suppress_m: 0.3            # suppression radius, m ...
+    suppress_deg: 10.0         # ... and degrees
+    uniform_fraction: 0.1      # share of the global particles still drawn uniformly
+    sigma_xy_m: 0.1            # particles around each hypothesis: sigma in x and y, m
+    sigma_yaw_deg: 2.0         # ... and in heading, degrees
+  reset:                       # sensor resetting while tracking (needs search.enabled)
+    enabled: true
+    trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)
+    drop_per_beam: 0.6         # ... or when its mean per-beam ln p drops this far below the recent average, nats
+    min_interval_s: 1.0        # fewest seconds between two searches
+    margin_per_beam: 0.1       # a hypothesis must beat the estimate by this many nats per used beam
+    fraction: 0.5              # then global again: this share of global.particles seeded from the search joins the tracked cloud
+    min_distance_m: 1.0        # hypotheses nearer the estimate (and within 0.3 rad) are its own place
 
 health:
   explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m

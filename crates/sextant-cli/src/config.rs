@@ -12,8 +12,11 @@ use sextant::Pose2;
 use sextant::beams::{BeamSelection, BoxedParams};
 use sextant::cluster::BinSize;
 use sextant::filter::{FilterConfig, KldConfig};
+use sextant::global_search::GlobalSearchConfig;
 use sextant::health::HealthConfig;
-use sextant::localizer::{GlobalConfig, LocalizerConfig, RecoveryConfig, SensorModel};
+use sextant::localizer::{
+    GlobalConfig, LocalizerConfig, RecoveryConfig, SensorModel, SensorResetConfig,
+};
 use sextant::models::{
     HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomAlphas, OdomDeltaParams,
     OffMap, PosePenalty, SpeedAwareParams, UnknownEndpoint, VelocityParams,
@@ -722,6 +725,121 @@ pub struct GlobalSection {
     /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global.
     /// Default true; false keeps the tracking sensor throughout.
     pub likelihood_field: bool,
+    /// Seed from a scan-matching search of the first scan (`sextant::global_search`).
+    pub search: SearchSection,
+    /// Sensor resetting while tracking (`sextant::localizer::SensorResetConfig`).
+    pub reset: ResetSection,
+}
+
+/// `global.reset:` (see `sextant::localizer::SensorResetConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResetSection {
+    /// Default true (needs `global.search.enabled`).
+    pub enabled: bool,
+    /// Suspicious below this w_fast / w_slow. Default 0.6.
+    pub trigger_ratio: f64,
+    /// ... or when the mean per-beam ln p drops this far below its recent average.
+    /// Default 0.6.
+    pub drop_per_beam: f64,
+    /// Fewest seconds between two searches. Default 1.
+    pub min_interval_s: f64,
+    /// Required advantage per used beam, nats. Default 0.1.
+    pub margin_per_beam: f64,
+    /// Particles added, share of `global.particles`. Default 0.5.
+    pub fraction: f64,
+    /// Hypotheses nearer the estimate are its own place, m. Default 1.
+    pub min_distance_m: f64,
+}
+
+impl Default for ResetSection {
+    fn default() -> Self {
+        let d = GlobalConfig::default();
+        let c = d.reset.unwrap_or_default();
+        Self {
+            enabled: d.reset.is_some(),
+            trigger_ratio: c.trigger_ratio,
+            drop_per_beam: c.drop_per_beam,
+            min_interval_s: c.min_interval_s,
+            margin_per_beam: c.margin_per_beam,
+            fraction: c.fraction,
+            min_distance_m: c.min_distance_m,
+        }
+    }
+}
+
+/// `global.search:` (see `sextant::global_search::GlobalSearchConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SearchSection {
+    /// Default true; false: a uniform start.
+    pub enabled: bool,
+    /// Coarse block side, cells. Default 4.
+    pub block_cells: usize,
+    /// Coarse heading step, degrees. Default 1.5.
+    pub heading_step_deg: f64,
+    /// Beams at the coarse level. Default 60.
+    pub max_beams: usize,
+    /// (block, heading) pairs refined. Default 6000.
+    pub candidates: usize,
+    /// Poses kept after suppression. Default 1500.
+    pub hypotheses: usize,
+    /// Suppression radius, metres. Default 0.3.
+    pub suppress_m: f64,
+    /// Suppression radius, degrees. Default 10.
+    pub suppress_deg: f64,
+    /// Share of the particles drawn uniformly. Default 0.1.
+    pub uniform_fraction: f64,
+    /// σ of the particles around a hypothesis in x and y, metres. Default 0.1.
+    pub sigma_xy_m: f64,
+    /// σ of the particles around a hypothesis in heading, degrees. Default 2.
+    pub sigma_yaw_deg: f64,
+}
+
+impl Default for SearchSection {
+    fn default() -> Self {
+        let d = GlobalConfig::default();
+        let c = d.search.unwrap_or_default();
+        Self {
+            enabled: d.search.is_some(),
+            block_cells: c.block_cells,
+            heading_step_deg: degrees_of(c.heading_step_rad),
+            max_beams: c.max_beams,
+            candidates: c.candidates,
+            hypotheses: c.hypotheses,
+            suppress_m: c.suppress_m,
+            suppress_deg: degrees_of(c.suppress_rad),
+            uniform_fraction: c.uniform_fraction,
+            sigma_xy_m: c.sigma[0],
+            sigma_yaw_deg: degrees_of(c.sigma[2]),
+        }
+    }
+}
+
+/// Degrees of a default given in radians, rounded to 1e-9°: the decimal a user writes
+/// (1.5° → 1.4999999999999998 unrounded, which would not map back to the same radians).
+fn degrees_of(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
+}
+
+impl SearchSection {
+    fn to_core(&self) -> Option<GlobalSearchConfig> {
+        self.enabled.then_some(GlobalSearchConfig {
+            block_cells: self.block_cells,
+            heading_step_rad: self.heading_step_deg.to_radians(),
+            max_beams: self.max_beams,
+            candidates: self.candidates,
+            hypotheses: self.hypotheses,
+            suppress_m: self.suppress_m,
+            suppress_rad: self.suppress_deg.to_radians(),
+            uniform_fraction: self.uniform_fraction,
+            sigma: [
+                self.sigma_xy_m,
+                self.sigma_xy_m,
+                self.sigma_yaw_deg.to_radians(),
+            ],
+        })
+    }
 }
 
 impl Default for GlobalSection {
@@ -735,6 +853,8 @@ impl Default for GlobalSection {
             squash: g.squash,
             min_particles: g.min_particles,
             likelihood_field: g.likelihood_field.is_some(),
+            search: SearchSection::default(),
+            reset: ResetSection::default(),
         }
     }
 }
@@ -1017,6 +1137,15 @@ impl ConfigFile {
                 } else {
                     None
                 },
+                search: self.global.search.to_core(),
+                reset: self.global.reset.enabled.then_some(SensorResetConfig {
+                    trigger_ratio: self.global.reset.trigger_ratio,
+                    drop_per_beam: self.global.reset.drop_per_beam,
+                    min_interval_s: self.global.reset.min_interval_s,
+                    margin_per_beam: self.global.reset.margin_per_beam,
+                    fraction: self.global.reset.fraction,
+                    min_distance_m: self.global.reset.min_distance_m,
+                }),
             },
             health: HealthConfig {
                 explain_tolerance_m: h.explain_tolerance_m,

@@ -460,6 +460,47 @@ impl ParticleFilter {
         }
     }
 
+    /// `n` particles: a share `uniform_fraction` drawn uniformly from `free`, the rest
+    /// dealt round-robin over `centres` (the first centres get one more when the count does
+    /// not divide), each drawn from a Gaussian around its centre with standard deviations
+    /// `sigma` (x m, y m, θ rad); weights uniform. With no centre, all are uniform.
+    pub fn init_seeded(
+        &mut self,
+        centres: &[Pose2],
+        sigma: [f64; 3],
+        free: &FreeSpace,
+        n: usize,
+        uniform_fraction: f64,
+    ) {
+        let n = n.max(1);
+        let uniform = if centres.is_empty() {
+            n
+        } else {
+            ((n as f64 * uniform_fraction.clamp(0.0, 1.0)).round() as usize).min(n)
+        };
+        let mut poses: Vec<Pose2> = Vec::with_capacity(n);
+        for i in 0..n - uniform {
+            let c = centres[i % centres.len()];
+            let [a, b, t] = normal3(&mut self.rng);
+            poses.push(Pose2::new(
+                c.x + a * sigma[0],
+                c.y + b * sigma[1],
+                wrap_angle(c.theta + t * sigma[2]),
+            ));
+        }
+        poses.extend((0..uniform).filter_map(|_| free.sample(&mut self.rng)));
+        if !poses.is_empty() {
+            self.set_poses(&poses);
+        }
+    }
+
+    /// Adds `poses` to the current particles; all weights become uniform.
+    pub fn add_poses(&mut self, poses: &[Pose2]) {
+        let mut all = self.set.poses();
+        all.extend_from_slice(poses);
+        self.set_poses(&all);
+    }
+
     /// Clusters of the current weighted set, heaviest first.
     pub fn clusters(&self, bins: BinSize) -> Vec<Cluster> {
         clusters(&self.set.poses(), &self.set.weights(), bins)

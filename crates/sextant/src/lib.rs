@@ -19,5 +19,6 @@ pub use filter::{Estimate, FilterConfig, ParticleFilter, ParticleSet};
 pub mod localizer;
 pub use localizer::{Localizer, LocalizerConfig, ScanResult, SharedLocalizer, UpdateReport};
 pub mod cluster;
+pub mod global_search;
 pub mod health;
 pub mod odom_scale;

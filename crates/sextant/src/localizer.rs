@@ -41,6 +41,7 @@ use crate::filter::{
     Estimate, FilterConfig, KldConfig, ParticleFilter, ResampleCount, ResamplePlan, WeighStats,
 };
 use crate::geom::{Pose2, angle_diff};
+use crate::global_search::{GlobalSearch, GlobalSearchConfig};
 use crate::health::{Health, HealthConfig, HealthInputs, HealthMonitor, HealthState};
 use crate::map::FreeSpace;
 use crate::map::OccupancyGrid;
@@ -214,6 +215,89 @@ pub struct GlobalConfig {
     /// with these parameters; the tracking sensor takes over once converged. By default
     /// on, with the field's defaults. `None` keeps the tracking sensor throughout.
     pub likelihood_field: Option<LikelihoodFieldParams>,
+    /// Seed the global particles from a scan-matching search of the first scan
+    /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
+    /// uniform draw.
+    pub search: Option<GlobalSearchConfig>,
+    /// Sensor resetting while tracking: when the scan looks suspicious, search the map
+    /// for poses that explain it clearly better than the estimate and add particles
+    /// there. By default on. `None`: off.
+    pub reset: Option<SensorResetConfig>,
+}
+
+/// Sensor resetting (Lenser & Veloso 2000; the sensor-drawn particles of Mixture MCL,
+/// Thrun et al. 2001) on the scan-matching search of [`crate::global_search`].
+///
+/// While tracking, a scan is *suspicious* when w_fast / w_slow of augmented MCL (see
+/// [`RecoveryConfig`]) is below `trigger_ratio`, when its mean per-beam ln p drops
+/// `drop_per_beam` below the recent average, or when the health is `lost`. Then, at most
+/// once per `min_interval_s`, the search runs on that scan. Its hypotheses that lie more
+/// than `min_distance_m` (or 0.3 rad) from the estimate and beat the estimate's own score
+/// Σ_k ln p (the same likelihood field, the same beams) by more than
+/// `margin_per_beam` × used beams are taken as evidence against the estimate. The filter
+/// then goes global again without forgetting: `fraction` × `global.particles` new
+/// particles around all the search's hypotheses (as a global start seeds them,
+/// [`GlobalSearchConfig`]) join the tracked cloud, and the global phase (its squash,
+/// sensor and budget) decides between them over the next scans. The health of that scan
+/// is `uncertain` at most, and stays so until the global phase converges.
+///
+/// Why: on a race track a kidnapped robot's scan is still "explained" by the old
+/// estimate (two walls at similar distances) and the health stays `converged`; only a
+/// comparison with the best explanation elsewhere shows it, and uniform injection of a
+/// few hundred particles almost never lands near the truth on a 3000 m² map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorResetConfig {
+    /// Suspicious below this w_fast / w_slow. By default 0.6.
+    pub trigger_ratio: f64,
+    /// ... or when the scan's mean per-beam ln p falls this far below its recent average
+    /// (an exponential average over about ten scans), nats. By default 0.6: a kidnap on a
+    /// race track costs 0.8–2.8 nats per beam at once; a tracked scan of the f1tenth bags
+    /// reaches 0.4–0.5 below the average a few times a minute.
+    pub drop_per_beam: f64,
+    /// Fewest seconds between two searches. By default 1.
+    pub min_interval_s: f64,
+    /// Required advantage per used beam, nats. By default 0.1.
+    pub margin_per_beam: f64,
+    /// Particles added, as a share of `global.particles`. By default 0.5.
+    pub fraction: f64,
+    /// Hypotheses nearer the estimate than this (and 0.3 rad) are the estimate's own
+    /// place, metres. By default 1.
+    pub min_distance_m: f64,
+}
+
+impl Default for SensorResetConfig {
+    fn default() -> Self {
+        Self {
+            trigger_ratio: 0.6,
+            drop_per_beam: 0.6,
+            min_interval_s: 1.0,
+            margin_per_beam: 0.1,
+            fraction: 0.5,
+            min_distance_m: 1.0,
+        }
+    }
+}
+
+impl SensorResetConfig {
+    /// The first parameter out of range, as (name, rule).
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        [
+            ("trigger_ratio", ">= 0", ok(self.trigger_ratio)),
+            ("drop_per_beam", ">= 0", ok(self.drop_per_beam)),
+            ("min_interval_s", ">= 0", ok(self.min_interval_s)),
+            ("margin_per_beam", ">= 0", ok(self.margin_per_beam)),
+            (
+                "fraction",
+                "in [0, 4]",
+                ok(self.fraction) && self.fraction <= 4.0,
+            ),
+            ("min_distance_m", ">= 0", ok(self.min_distance_m)),
+        ]
+        .into_iter()
+        .find(|c| !c.2)
+        .map(|(n, r, _)| (n, r))
+    }
 }
 
 impl Default for GlobalConfig {
@@ -229,6 +313,8 @@ impl Default for GlobalConfig {
             squash: 0.1,
             min_particles: 2000,
             likelihood_field: Some(LikelihoodFieldParams::default()),
+            search: Some(GlobalSearchConfig::default()),
+            reset: Some(SensorResetConfig::default()),
         }
     }
 }
@@ -284,6 +370,11 @@ pub struct EventCounters {
     pub no_odometry: u64,
     /// Scans whose sensor update was skipped (no usable beam).
     pub skipped_scans: u64,
+    /// Sensor-reset searches run on suspicious scans ([`SensorResetConfig`]).
+    pub reset_searches: u64,
+    /// Sensor resets: particles added where the scan-matching search explained a scan
+    /// clearly better than the estimate.
+    pub sensor_resets: u64,
 }
 
 /// Beams of one scan that were not used, by reason, and no-returns that were.
@@ -397,6 +488,15 @@ pub struct Localizer {
     grid: OccupancyGrid,
     tracking_field: Option<LikelihoodField>,
     global_field: Option<LikelihoodField>,
+    /// The global search and, when `global.likelihood_field` is off, the field it
+    /// searches; built on first use.
+    search: Option<(GlobalSearch, Option<LikelihoodField>)>,
+    /// A global (re-)initialisation waits for a scan to seed from.
+    seed_pending: bool,
+    /// When the sensor-reset search last ran.
+    last_reset_search: Option<Stamp>,
+    /// Recent average of the scans' mean per-beam ln p (sensor-reset trigger).
+    recent_fit: Option<f64>,
     ranges_f32: Vec<f32>,
     odom_scale: Option<OdomScale>,
 }
@@ -443,6 +543,18 @@ impl Localizer {
         }
         if let Some(Err((field, reason))) = config.odom_scale.map(|c| c.validate()) {
             return bad(field, reason);
+        }
+        if let Some((field, rule)) = config.global.reset.and_then(|c| c.invalid()) {
+            return Err(LocalizerError::Config {
+                field: "global.reset",
+                reason: format!("`{field}` must be {rule}"),
+            });
+        }
+        if let Some((field, rule, value)) = config.global.search.and_then(|c| c.invalid()) {
+            return Err(LocalizerError::Config {
+                field: "global.search",
+                reason: format!("`{field}` must be {rule}, got {value}"),
+            });
         }
         let caster = config.backend.build(
             grid,
@@ -504,6 +616,10 @@ impl Localizer {
             outweighed_scans: 0,
             tracking_field,
             global_field: None,
+            search: None,
+            seed_pending: false,
+            last_reset_search: None,
+            recent_fit: None,
             grid: grid.clone(),
             ranges_f32: Vec::new(),
             odom_scale: config.odom_scale.map(OdomScale::new),
@@ -562,12 +678,151 @@ impl Localizer {
         }
         let free = free_space_of(&self.free, &self.grid);
         self.filter.init_uniform(free, self.config.global.particles);
+        self.ensure_search();
+        self.seed_pending = self.search.is_some();
         self.initialized = true;
         self.global_phase = true;
         self.reset_belief_state();
         if self.reference.is_none() {
             self.reference = Some((stamp, None));
         }
+    }
+
+    /// Builds the global search (and the field it needs) on first use.
+    fn ensure_search(&mut self) {
+        if let (None, Some(config)) = (&self.search, self.config.global.search) {
+            let free = free_space_of(&self.free, &self.grid);
+            let own = match &self.global_field {
+                Some(_) => None,
+                None => LikelihoodField::new(
+                    &self.grid,
+                    &Self::field_params(LikelihoodFieldParams::default(), &self.config),
+                )
+                .ok(),
+            };
+            if let Some(field) = self.global_field.as_ref().or(own.as_ref()) {
+                self.search = Some((GlobalSearch::new(field, free, config), own));
+            }
+        }
+    }
+
+    /// Sensor resetting ([`SensorResetConfig`]) after this scan's weighing and resampling.
+    /// Returns whether particles were added.
+    fn sensor_reset(
+        &mut self,
+        stamp: Stamp,
+        estimate: &Estimate,
+        health: Health,
+        mean_beam_ll: f64,
+    ) -> bool {
+        let (Some(rc), true) = (
+            self.config.global.reset,
+            self.config.global.search.is_some(),
+        ) else {
+            return false;
+        };
+        let recent = self.recent_fit;
+        if mean_beam_ll.is_finite() {
+            self.recent_fit = Some(recent.map_or(mean_beam_ll, |r| r + 0.1 * (mean_beam_ll - r)));
+        }
+        if self.global_phase || !estimate.pose.is_finite() {
+            return false;
+        }
+        let ratio = match (self.w_fast, self.w_slow) {
+            (Some(f), Some(s)) if s > 0.0 => f / s,
+            _ => 1.0,
+        };
+        let dropped = recent.is_some_and(|r| mean_beam_ll < r - rc.drop_per_beam);
+        if !(ratio < rc.trigger_ratio || dropped || health.state == HealthState::Lost) {
+            return false;
+        }
+        if let Some(t) = self.last_reset_search
+            && stamp >= t
+            && stamp.secs_since(t) < rc.min_interval_s
+        {
+            return false;
+        }
+        self.last_reset_search = Some(stamp);
+        self.counters.reset_searches += 1;
+        self.ensure_search();
+        let Some((search, own)) = &self.search else {
+            return false;
+        };
+        let Some(field) = self.global_field.as_ref().or(own.as_ref()) else {
+            return false;
+        };
+        self.ranges_f32.clear();
+        self.ranges_f32
+            .extend(self.measured_m.iter().map(|&r| r as f32));
+        let laser = estimate.pose.compose(self.config.base_from_laser);
+        let own_score = field.log_likelihood(laser, &self.angles, &self.ranges_f32)
+            - field.position_log_penalty(laser.translation());
+        let used = self
+            .ranges_f32
+            .iter()
+            .filter(|&&r| field.beam_used(r))
+            .count();
+        let bar = own_score + rc.margin_per_beam * used as f64;
+        let laser_from_base = self.config.base_from_laser.inverse();
+        let hyps: Vec<(Pose2, f64)> = search
+            .search(field, &self.angles, &self.ranges_f32)
+            .into_iter()
+            .map(|h| (h.map_from_laser.compose(laser_from_base), h.log_likelihood))
+            .collect();
+        let contradicted = hyps.iter().any(|(p, ll)| {
+            *ll > bar
+                && (p.translation().distance(estimate.pose.translation()) > rc.min_distance_m
+                    || angle_diff(p.theta, estimate.pose.theta).abs() > 0.3)
+        });
+        if !contradicted {
+            return false;
+        }
+        // Global again, seeded from this scan, the tracked cloud kept beside the new
+        // particles: the next scans decide, with the global phase's softer weighing and
+        // larger budget, and without declaring convergence on the first aliased fit.
+        let c = *search.config();
+        let centres: Vec<Pose2> = hyps.iter().map(|h| h.0).collect();
+        let tracked = self.filter.particles().poses();
+        let free = free_space_of(&self.free, &self.grid);
+        let n = ((rc.fraction * self.config.global.particles as f64).round() as usize).max(1);
+        self.filter
+            .init_seeded(&centres, c.sigma, free, n, c.uniform_fraction);
+        self.filter.add_poses(&tracked);
+        self.global_phase = true;
+        self.reset_belief_state();
+        self.counters.sensor_resets += 1;
+        true
+    }
+
+    /// Replaces the uniform global set by particles around the scan-matching hypotheses of
+    /// the current beams (`global.search.uniform_fraction` of them stay uniform). Keeps
+    /// the uniform set when the search finds nothing.
+    fn seed_from_scan(&mut self) {
+        self.seed_pending = false;
+        let Some((search, own)) = &self.search else {
+            return;
+        };
+        let Some(field) = self.global_field.as_ref().or(own.as_ref()) else {
+            return;
+        };
+        self.ranges_f32.clear();
+        self.ranges_f32
+            .extend(self.measured_m.iter().map(|&r| r as f32));
+        let hyps = search.search(field, &self.angles, &self.ranges_f32);
+        let laser_from_base = self.config.base_from_laser.inverse();
+        let centres: Vec<Pose2> = hyps
+            .iter()
+            .map(|h| h.map_from_laser.compose(laser_from_base))
+            .collect();
+        let c = search.config();
+        let free = free_space_of(&self.free, &self.grid);
+        self.filter.init_seeded(
+            &centres,
+            c.sigma,
+            free,
+            self.config.global.particles,
+            c.uniform_fraction,
+        );
     }
 
     /// The free space used for global initialisation and injection.
@@ -598,6 +853,7 @@ impl Localizer {
         self.lost_scans = 0;
         self.reported = None;
         self.outweighed_scans = 0;
+        self.recent_fit = None;
         if let Some(s) = &mut self.odom_scale {
             s.break_window();
         }
@@ -813,8 +1069,12 @@ impl Localizer {
             pose: Pose2::new(f64::NAN, f64::NAN, f64::NAN),
             covariance: [[f64::NAN; 3]; 3],
         };
-        let health;
+        let mut health;
         if beams.used > 0 && self.initialized {
+            if self.seed_pending && self.global_phase {
+                self.seed_from_scan();
+                report.particles = self.filter.particles().len();
+            }
             self.filter.set_squash(if self.global_phase {
                 self.config.global.squash
             } else {
@@ -860,6 +1120,14 @@ impl Localizer {
             let (resampled, injected) = self.resample(report.ess, health);
             report.resampled = resampled;
             report.injected_fraction = injected;
+            if self.sensor_reset(scan.stamp, &estimate, health, fit.mean_beam_log_likelihood) {
+                // A clearly better explanation elsewhere: the estimate is not to be trusted.
+                if health.state == HealthState::Converged {
+                    health.state = HealthState::Uncertain;
+                    self.last_health = Some(health);
+                }
+                report.particles = self.filter.particles().len();
+            }
             if self.global_phase && health.state == HealthState::Converged {
                 self.global_phase = false;
             }

@@ -595,6 +595,11 @@ impl FreeSpace {
         self.cells.is_empty()
     }
 
+    /// The cells' indices (as [`GridGeometry::index`] gives them), ascending.
+    pub fn cell_indices(&self) -> &[u32] {
+        &self.cells
+    }
+
     /// Area, square metres.
     pub fn area_m2(&self) -> f64 {
         self.cells.len() as f64 * self.geometry.resolution_m().powi(2)

@@ -552,8 +552,11 @@ fn global_localization_converges_and_shrinks() {
     assert_eq!(last.health.state, sextant::health::HealthState::Converged);
 }
 
-#[test]
-fn kidnap_is_detected_and_recovered() {
+/// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
+type KidnapRun = (Vec<ScanResult>, Vec<(f64, f64, f64)>, f64, Localizer);
+
+/// The kidnap stream of `kidnap_is_detected_*`.
+fn run_kidnap(reset: bool) -> KidnapRun {
     let (kidnap_s, jump_s) = (4.0, 6.0);
     let s = make_kidnap_stream(14.0, kidnap_s, jump_s, 5);
     let mut config = config(Pose2::IDENTITY);
@@ -562,6 +565,9 @@ fn kidnap_is_detected_and_recovered() {
     config.motion = sextant::models::MotionModel::default();
     config.global.particles = 8000;
     config.global.kld.max_particles = 8000;
+    if !reset {
+        config.global.reset = None;
+    }
     let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
@@ -576,6 +582,15 @@ fn kidnap_is_detected_and_recovered() {
             .skip(10)
             .all(|r| r.health.state == sextant::health::HealthState::Converged)
     );
+    let errs = errors(&results, &s);
+    let after: Vec<_> = errs.iter().copied().filter(|e| e.0 >= kidnap_s).collect();
+    (results, after, kidnap_s, loc)
+}
+
+#[test]
+fn kidnap_is_detected_and_recovered_by_augmented_mcl() {
+    let (results, after, kidnap_s, loc) = run_kidnap(false);
+    assert_eq!(loc.counters().reset_searches, 0);
     let detected = results
         .iter()
         .find(|r| {
@@ -594,8 +609,32 @@ fn kidnap_is_detected_and_recovered() {
             .any(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.injected_fraction > 0.0),
         "augmented MCL injects particles after the kidnap"
     );
-    let errs = errors(&results, &s);
-    let after: Vec<_> = errs.iter().copied().filter(|e| e.0 >= kidnap_s).collect();
+    let c = converged_after(&after).expect("re-converges");
+    assert!(
+        after[c].0 - kidnap_s <= 3.0,
+        "re-converged {} s after the kidnap",
+        after[c].0 - kidnap_s
+    );
+}
+
+#[test]
+fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
+    let (results, after, kidnap_s, loc) = run_kidnap(true);
+    // The default: the search finds the better explanation and the filter goes global.
+    assert!(loc.counters().sensor_resets >= 1, "{:?}", loc.counters());
+    let first_global = results
+        .iter()
+        .find(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.global)
+        .expect("the reset starts a global phase");
+    assert!(first_global.stamp.as_secs_f64() - kidnap_s <= 1.0);
+    assert!(
+        results
+            .iter()
+            .filter(|r| r.stamp.as_secs_f64() >= kidnap_s)
+            .take_while(|r| r.stamp.as_secs_f64() - kidnap_s <= 1.0)
+            .any(|r| r.health.state != sextant::health::HealthState::Converged),
+        "the health leaves `converged` within 1 s"
+    );
     let c = converged_after(&after).expect("re-converges");
     assert!(
         after[c].0 - kidnap_s <= 3.0,

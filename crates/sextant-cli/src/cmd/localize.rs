@@ -340,7 +340,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "odometry_invalid": c.odometry_invalid, "scans": c.scans,
             "scan_time_backwards": c.scan_time_backwards, "extrapolated": c.extrapolated,
             "odometry_stale": c.odometry_stale, "no_odometry": c.no_odometry,
-            "skipped_scans": c.skipped_scans,
+            "skipped_scans": c.skipped_scans, "reset_searches": c.reset_searches,
+            "sensor_resets": c.sensor_resets,
         },
     });
     std::fs::write(
