@@ -227,6 +227,8 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
         worst_p < 0.05 && worst_h < 1f64.to_radians(),
         "after convergence: worst {worst_p} m, {worst_h} rad"
     );
+    // Nominal tracking is never contradicted by the map's best explanation.
+    assert_eq!(loc.counters().sensor_resets, 0, "{:?}", loc.counters());
 }
 
 #[test]
@@ -550,6 +552,45 @@ fn global_localization_converges_and_shrinks() {
         last.report.particles
     );
     assert_eq!(last.health.state, sextant::health::HealthState::Converged);
+}
+
+#[test]
+fn the_search_seeds_the_global_set_at_the_truth() {
+    // After the first scan: particles within 0.2 m and 3° of the truth, seeded from the
+    // scan-matching search against a uniform draw of the same size and seed.
+    let s = make_stream(0.2, Pose2::IDENTITY, 4);
+    let near_truth = |search: bool| {
+        let mut config = config(Pose2::IDENTITY);
+        config.global.particles = 8000;
+        config.global.kld.max_particles = 8000;
+        if !search {
+            config.global.search = None;
+        }
+        let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+        loc.initialize_global(Stamp(0));
+        let one = Stream {
+            odometry: s.odometry.clone(),
+            scans: vec![s.scans[0].clone()],
+            truth: vec![s.truth[0]],
+        };
+        let results = run_sequential(&mut loc, &one);
+        assert_eq!(results.len(), 1);
+        let truth = one.truth[0].1;
+        let p = loc.filter().particles();
+        (0..p.len())
+            .filter(|&i| {
+                let q = p.pose(i);
+                q.translation().distance(truth.translation()) < 0.2
+                    && angle_diff(q.theta, truth.theta).abs() < 3.0_f64.to_radians()
+            })
+            .count()
+    };
+    let (seeded, uniform) = (near_truth(true), near_truth(false));
+    assert!(seeded >= 20, "{seeded} seeded particles near the truth");
+    assert!(
+        seeded >= 10 * uniform.max(1),
+        "seeded {seeded}, uniform {uniform}"
+    );
 }
 
 /// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
