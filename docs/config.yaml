@@ -140,7 +140,9 @@ global:                        # global localization (--global) and re-initialis
     enabled: true
     trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)
     drop_per_beam: 0.6         # ... or when its mean per-beam ln p drops this far below the recent average, nats
-    min_interval_s: 1.0        # fewest seconds between two searches
+    field_drop_per_beam: 0.05  # ... or when the estimate's per-beam ln p on the likelihood field drops this far below its slow average
+    min_interval_s: 1.0        # fewest seconds between two searches (doubling after each search that found nothing) ...
+    max_interval_s: 16.0       # ... up to this
     margin_per_beam: 0.1       # a hypothesis must beat the estimate by this many nats per used beam
     fraction: 0.5              # then global again: this share of global.particles seeded from the search joins the tracked cloud
     min_distance_m: 1.0        # hypotheses nearer the estimate (and within 0.3 rad) are its own place

@@ -742,8 +742,14 @@ pub struct ResetSection {
     /// ... or when the mean per-beam ln p drops this far below its recent average.
     /// Default 0.6.
     pub drop_per_beam: f64,
-    /// Fewest seconds between two searches. Default 1.
+    /// ... or when the estimate's per-beam ln p on the likelihood field drops this far
+    /// below its slow average. Default 0.05.
+    pub field_drop_per_beam: f64,
+    /// Fewest seconds between two searches (doubling after each that found nothing).
+    /// Default 1.
     pub min_interval_s: f64,
+    /// Longest wait between two searches, s. Default 16.
+    pub max_interval_s: f64,
     /// Required advantage per used beam, nats. Default 0.1.
     pub margin_per_beam: f64,
     /// Particles added, share of `global.particles`. Default 0.5.
@@ -760,7 +766,9 @@ impl Default for ResetSection {
             enabled: d.reset.is_some(),
             trigger_ratio: c.trigger_ratio,
             drop_per_beam: c.drop_per_beam,
+            field_drop_per_beam: c.field_drop_per_beam,
             min_interval_s: c.min_interval_s,
+            max_interval_s: c.max_interval_s,
             margin_per_beam: c.margin_per_beam,
             fraction: c.fraction,
             min_distance_m: c.min_distance_m,
@@ -1141,7 +1149,9 @@ impl ConfigFile {
                 reset: self.global.reset.enabled.then_some(SensorResetConfig {
                     trigger_ratio: self.global.reset.trigger_ratio,
                     drop_per_beam: self.global.reset.drop_per_beam,
+                    field_drop_per_beam: self.global.reset.field_drop_per_beam,
                     min_interval_s: self.global.reset.min_interval_s,
+                    max_interval_s: self.global.reset.max_interval_s,
                     margin_per_beam: self.global.reset.margin_per_beam,
                     fraction: self.global.reset.fraction,
                     min_distance_m: self.global.reset.min_distance_m,

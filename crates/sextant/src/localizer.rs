@@ -254,8 +254,19 @@ pub struct SensorResetConfig {
     /// race track costs 0.8–2.8 nats per beam at once; a tracked scan of the f1tenth bags
     /// reaches 0.4–0.5 below the average a few times a minute.
     pub drop_per_beam: f64,
-    /// Fewest seconds between two searches. By default 1.
+    /// ... or when the estimate's own per-beam ln p on the search's likelihood field falls
+    /// this far below its slow average (about fifty scans), nats. By default 0.05: a
+    /// kidnap on Monza costs 0.08 at once and keeps costing it; the f1tenth bags'
+    /// tracking stays within 0.07 of the average, above 0.05 on one or two of 3600 scans.
+    pub field_drop_per_beam: f64,
+    /// Fewest seconds between two searches. By default 1. The wait doubles after each
+    /// search in a row that found nothing, up to `max_interval_s`, and falls back to this
+    /// after a reset or after `max_interval_s` without a search: on data where the trigger
+    /// fires often for other reasons (the CARMEN logs' health is often `lost`, their fit
+    /// jumps) the searches stay a small share of the run.
     pub min_interval_s: f64,
+    /// Longest wait between two searches, seconds. By default 16.
+    pub max_interval_s: f64,
     /// Required advantage per used beam, nats. By default 0.1.
     pub margin_per_beam: f64,
     /// Particles added, as a share of `global.particles`. By default 0.5.
@@ -270,7 +281,9 @@ impl Default for SensorResetConfig {
         Self {
             trigger_ratio: 0.6,
             drop_per_beam: 0.6,
+            field_drop_per_beam: 0.05,
             min_interval_s: 1.0,
+            max_interval_s: 16.0,
             margin_per_beam: 0.1,
             fraction: 0.5,
             min_distance_m: 1.0,
@@ -285,7 +298,9 @@ impl SensorResetConfig {
         [
             ("trigger_ratio", ">= 0", ok(self.trigger_ratio)),
             ("drop_per_beam", ">= 0", ok(self.drop_per_beam)),
+            ("field_drop_per_beam", ">= 0", ok(self.field_drop_per_beam)),
             ("min_interval_s", ">= 0", ok(self.min_interval_s)),
+            ("max_interval_s", ">= 0", ok(self.max_interval_s)),
             ("margin_per_beam", ">= 0", ok(self.margin_per_beam)),
             (
                 "fraction",
@@ -493,10 +508,13 @@ pub struct Localizer {
     search: Option<(GlobalSearch, Option<LikelihoodField>)>,
     /// A global (re-)initialisation waits for a scan to seed from.
     seed_pending: bool,
-    /// When the sensor-reset search last ran.
+    /// When the sensor-reset search last ran, and how many in a row found nothing.
     last_reset_search: Option<Stamp>,
+    fruitless_searches: u32,
     /// Recent average of the scans' mean per-beam ln p (sensor-reset trigger).
     recent_fit: Option<f64>,
+    /// Recent average of the estimate's per-beam ln p on the search's field.
+    recent_field_fit: Option<f64>,
     ranges_f32: Vec<f32>,
     odom_scale: Option<OdomScale>,
 }
@@ -619,7 +637,9 @@ impl Localizer {
             search: None,
             seed_pending: false,
             last_reset_search: None,
+            fruitless_searches: 0,
             recent_fit: None,
+            recent_field_fit: None,
             grid: grid.clone(),
             ranges_f32: Vec::new(),
             odom_scale: config.odom_scale.map(OdomScale::new),
@@ -728,22 +748,6 @@ impl Localizer {
         if self.global_phase || !estimate.pose.is_finite() {
             return false;
         }
-        let ratio = match (self.w_fast, self.w_slow) {
-            (Some(f), Some(s)) if s > 0.0 => f / s,
-            _ => 1.0,
-        };
-        let dropped = recent.is_some_and(|r| mean_beam_ll < r - rc.drop_per_beam);
-        if !(ratio < rc.trigger_ratio || dropped || health.state == HealthState::Lost) {
-            return false;
-        }
-        if let Some(t) = self.last_reset_search
-            && stamp >= t
-            && stamp.secs_since(t) < rc.min_interval_s
-        {
-            return false;
-        }
-        self.last_reset_search = Some(stamp);
-        self.counters.reset_searches += 1;
         self.ensure_search();
         let Some((search, own)) = &self.search else {
             return false;
@@ -762,6 +766,41 @@ impl Localizer {
             .iter()
             .filter(|&&r| field.beam_used(r))
             .count();
+        let own_per_beam = own_score / used.max(1) as f64;
+        let recent_own = self.recent_field_fit;
+        if used > 0 && own_per_beam.is_finite() {
+            self.recent_field_fit =
+                Some(recent_own.map_or(own_per_beam, |r| r + 0.02 * (own_per_beam - r)));
+        }
+        let ratio = match (self.w_fast, self.w_slow) {
+            (Some(f), Some(s)) if s > 0.0 => f / s,
+            _ => 1.0,
+        };
+        let dropped = recent.is_some_and(|r| mean_beam_ll < r - rc.drop_per_beam);
+        let field_dropped =
+            used > 0 && recent_own.is_some_and(|r| own_per_beam < r - rc.field_drop_per_beam);
+        if !(ratio < rc.trigger_ratio
+            || dropped
+            || field_dropped
+            || health.state == HealthState::Lost)
+        {
+            return false;
+        }
+        if let Some(t) = self.last_reset_search
+            && stamp >= t
+        {
+            let since = stamp.secs_since(t);
+            if since >= rc.max_interval_s {
+                self.fruitless_searches = 0;
+            }
+            let wait = (rc.min_interval_s * 2f64.powi(self.fruitless_searches.min(30) as i32))
+                .min(rc.max_interval_s.max(rc.min_interval_s));
+            if since < wait {
+                return false;
+            }
+        }
+        self.last_reset_search = Some(stamp);
+        self.counters.reset_searches += 1;
         let bar = own_score + rc.margin_per_beam * used as f64;
         let laser_from_base = self.config.base_from_laser.inverse();
         let hyps: Vec<(Pose2, f64)> = search
@@ -775,8 +814,10 @@ impl Localizer {
                     || angle_diff(p.theta, estimate.pose.theta).abs() > 0.3)
         });
         if !contradicted {
+            self.fruitless_searches += 1;
             return false;
         }
+        self.fruitless_searches = 0;
         // Global again, seeded from this scan, the tracked cloud kept beside the new
         // particles: the next scans decide, with the global phase's softer weighing and
         // larger budget, and without declaring convergence on the first aliased fit.
@@ -854,6 +895,7 @@ impl Localizer {
         self.reported = None;
         self.outweighed_scans = 0;
         self.recent_fit = None;
+        self.recent_field_fit = None;
         if let Some(s) = &mut self.odom_scale {
             s.break_window();
         }
