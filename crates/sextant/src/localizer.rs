@@ -259,11 +259,12 @@ pub struct SensorResetConfig {
     /// kidnap on Monza costs 0.08 at once and keeps costing it; the f1tenth bags'
     /// tracking stays within 0.07 of the average, above 0.05 on one or two of 3600 scans.
     pub field_drop_per_beam: f64,
-    /// Fewest seconds between two searches. By default 1. The wait doubles after each
-    /// search in a row that found nothing, up to `max_interval_s`, and falls back to this
-    /// after a reset or after `max_interval_s` without a search: on data where the trigger
-    /// fires often for other reasons (the CARMEN logs' health is often `lost`, their fit
-    /// jumps) the searches stay a small share of the run.
+    /// Fewest seconds between two searches. By default 1. For the slow triggers (the
+    /// field drift, `lost`) the wait doubles after each search in a row that found
+    /// nothing, up to `max_interval_s`, and falls back to this after a reset or after
+    /// `max_interval_s` without a search: on data where they fire often for other
+    /// reasons (the CARMEN logs' health is often `lost`) the searches stay a small share
+    /// of the run. The sharp triggers (the ratio, the fit drop) always wait only this.
     pub min_interval_s: f64,
     /// Longest wait between two searches, seconds. By default 16.
     pub max_interval_s: f64,
@@ -786,6 +787,9 @@ impl Localizer {
         {
             return false;
         }
+        // A sharp change of the fit waits only `min_interval_s`; the slow signals (the
+        // field drift, `lost`), which fire often on some data for other reasons, back off.
+        let sharp = ratio < rc.trigger_ratio || dropped;
         if let Some(t) = self.last_reset_search
             && stamp >= t
         {
@@ -793,7 +797,12 @@ impl Localizer {
             if since >= rc.max_interval_s {
                 self.fruitless_searches = 0;
             }
-            let wait = (rc.min_interval_s * 2f64.powi(self.fruitless_searches.min(30) as i32))
+            let doublings = if sharp {
+                0
+            } else {
+                self.fruitless_searches.min(30)
+            };
+            let wait = (rc.min_interval_s * 2f64.powi(doublings as i32))
                 .min(rc.max_interval_s.max(rc.min_interval_s));
             if since < wait {
                 return false;
