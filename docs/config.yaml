@@ -137,7 +137,7 @@ global:                        # global localization (--global) and re-initialis
     sigma_xy_m: 0.1            # particles around each hypothesis: sigma in x and y, m
     sigma_yaw_deg: 2.0         # ... and in heading, degrees
   reset:                       # sensor resetting while tracking (needs search.enabled)
-    enabled: true
+    enabled: false             # off by default: a search stalls an update 0.2-1 s (the live node would drop scans)
     trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)
     drop_per_beam: 0.6         # ... or when its mean per-beam ln p drops this far below the recent average, nats
     field_drop_per_beam: 0.05  # ... or when the estimate's per-beam ln p on the likelihood field drops this far below its slow average

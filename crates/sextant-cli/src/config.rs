@@ -735,7 +735,7 @@ pub struct GlobalSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResetSection {
-    /// Default true (needs `global.search.enabled`).
+    /// Default false (needs `global.search.enabled`).
     pub enabled: bool,
     /// Suspicious below this w_fast / w_slow. Default 0.6.
     pub trigger_ratio: f64,

@@ -220,8 +220,11 @@ pub struct GlobalConfig {
     /// uniform draw.
     pub search: Option<GlobalSearchConfig>,
     /// Sensor resetting while tracking: when the scan looks suspicious, search the map
-    /// for poses that explain it clearly better than the estimate and add particles
-    /// there. By default on. `None`: off.
+    /// for poses that explain it clearly better than the estimate and go global from
+    /// there. By default **off**: a search stalls the update for 0.2–1 s, and the live
+    /// node (which must not lag its scans) drops scans meanwhile; until the search runs
+    /// beside the filter, it is for offline runs and the kidnap experiments
+    /// (`Some(SensorResetConfig::default())`, or `global.reset.enabled: true`).
     pub reset: Option<SensorResetConfig>,
 }
 
@@ -330,7 +333,7 @@ impl Default for GlobalConfig {
             min_particles: 2000,
             likelihood_field: Some(LikelihoodFieldParams::default()),
             search: Some(GlobalSearchConfig::default()),
-            reset: Some(SensorResetConfig::default()),
+            reset: None,
         }
     }
 }

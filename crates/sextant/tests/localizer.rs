@@ -210,7 +210,9 @@ fn converged_after(errs: &[(f64, f64, f64)]) -> Option<usize> {
 #[test]
 fn tracks_within_5cm_and_1deg_after_convergence() {
     let s = make_stream(20.0, Pose2::new(0.27, 0.0, 0.0), 1);
-    let mut loc = Localizer::new(&world_map(), config(Pose2::new(0.27, 0.0, 0.0)), 7).unwrap();
+    let mut config = config(Pose2::new(0.27, 0.0, 0.0));
+    config.global.reset = Some(sextant::localizer::SensorResetConfig::default());
+    let mut loc = Localizer::new(&world_map(), config, 7).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
     let results = run_sequential(&mut loc, &s);
@@ -606,9 +608,7 @@ fn run_kidnap(reset: bool) -> KidnapRun {
     config.motion = sextant::models::MotionModel::default();
     config.global.particles = 8000;
     config.global.kld.max_particles = 8000;
-    if !reset {
-        config.global.reset = None;
-    }
+    config.global.reset = reset.then(sextant::localizer::SensorResetConfig::default);
     let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
@@ -661,7 +661,7 @@ fn kidnap_is_detected_and_recovered_by_augmented_mcl() {
 #[test]
 fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
     let (results, after, kidnap_s, loc) = run_kidnap(true);
-    // The default: the search finds the better explanation and the filter goes global.
+    // The search finds the better explanation and the filter goes global.
     assert!(loc.counters().sensor_resets >= 1, "{:?}", loc.counters());
     let first_global = results
         .iter()
