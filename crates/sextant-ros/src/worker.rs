@@ -554,8 +554,14 @@ impl<O: Outputs> Worker<O> {
         }
     }
 
-    fn build(&mut self, config: sextant::LocalizerConfig) -> Result<(), String> {
+    fn build(&mut self, mut config: sextant::LocalizerConfig) -> Result<(), String> {
         let grid = self.grid.as_ref().ok_or("no map")?;
+        // The live node keeps nav2's uniform global start and no sensor resetting: the
+        // scan-matching search (`sextant::global_search`) runs inside one update and would
+        // stall the worker for 0.2-1 s (seconds in a debug build), dropping scans. Offline
+        // runs (`sextant localize --global`) use it.
+        config.global.search = None;
+        config.global.reset = None;
         let mut loc = Localizer::new(grid, config, self.config.seed).map_err(|e| e.to_string())?;
         let epoch = Instant::now();
         loc.set_clock(Box::new(move || epoch.elapsed().as_nanos() as u64));
