@@ -501,12 +501,17 @@ mod tests {
         (angles, ranges)
     }
 
-    #[test]
-    fn finds_the_true_pose_first() {
+    /// The room, its field and a search over its enclosed free space.
+    fn setup(config: GlobalSearchConfig) -> (OccupancyGrid, LikelihoodField, GlobalSearch) {
         let grid = room();
         let field = LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).unwrap();
-        let free = FreeSpace::enclosed(&grid);
-        let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
+        let search = GlobalSearch::new(&field, &FreeSpace::enclosed(&grid), config);
+        (grid, field, search)
+    }
+
+    #[test]
+    fn finds_the_true_pose_first() {
+        let (grid, field, search) = setup(GlobalSearchConfig::default());
         for truth in [
             Pose2::new(3.0, 6.0, 0.7),
             Pose2::new(6.5, 4.5, -2.0),
@@ -534,14 +539,11 @@ mod tests {
 
     #[test]
     fn suppression_keeps_poses_apart() {
-        let grid = room();
-        let field = LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).unwrap();
-        let free = FreeSpace::enclosed(&grid);
         let config = GlobalSearchConfig {
             hypotheses: 50,
             ..GlobalSearchConfig::default()
         };
-        let search = GlobalSearch::new(&field, &free, config);
+        let (grid, field, search) = setup(config);
         let (angles, ranges) = scan_at(&grid, Pose2::new(3.0, 6.0, 0.7), 61);
         let hyps = search.search(&field, &angles, &ranges);
         assert_eq!(hyps.len(), 50);
@@ -559,10 +561,7 @@ mod tests {
 
     #[test]
     fn same_result_on_one_and_two_threads() {
-        let grid = room();
-        let field = LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).unwrap();
-        let free = FreeSpace::enclosed(&grid);
-        let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
+        let (grid, field, search) = setup(GlobalSearchConfig::default());
         let (angles, ranges) = scan_at(&grid, Pose2::new(6.5, 4.5, -2.0), 61);
         let run = |threads| {
             rayon::ThreadPoolBuilder::new()
@@ -576,10 +575,7 @@ mod tests {
 
     #[test]
     fn no_usable_beam_gives_no_hypothesis() {
-        let grid = room();
-        let field = LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).unwrap();
-        let free = FreeSpace::enclosed(&grid);
-        let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
+        let (_, field, search) = setup(GlobalSearchConfig::default());
         let angles = [0.0, 0.5, 1.0];
         assert!(
             search
@@ -592,10 +588,7 @@ mod tests {
     #[test]
     fn pooled_grid_bounds_every_cell_of_its_window() {
         // (The grid's own values: the search's coarse bound.)
-        let grid = room();
-        let field = LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).unwrap();
-        let free = FreeSpace::enclosed(&grid);
-        let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
+        let (_, field, search) = setup(GlobalSearchConfig::default());
         let cells = field.cell_log_likelihoods();
         let (w, h) = (search.width, search.height);
         for (row, col) in [(0usize, 0usize), (50, 61), (100, 149), (159, 239), (3, 200)] {
