@@ -718,10 +718,16 @@ pub struct GlobalSection {
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. Default 0.1.
+    /// Squash exponent while global. Default 0.025.
     pub squash: f64,
     /// Fewest particles while global. Default 2000.
     pub min_particles: usize,
+    /// Beams per scan while global; `null`: `filter.beams`. Default 241.
+    pub beams: Option<usize>,
+    /// While global, update only after this much odometry travel, m. Default 0.1.
+    pub update_min_m: f64,
+    /// ... or this much turning, degrees. Default 5.
+    pub update_min_deg: f64,
     /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global.
     /// Default true; false keeps the tracking sensor throughout.
     pub likelihood_field: bool,
@@ -860,6 +866,9 @@ impl Default for GlobalSection {
             reinit_min_lost_scans: g.reinit_min_lost_scans,
             squash: g.squash,
             min_particles: g.min_particles,
+            beams: g.beams,
+            update_min_m: g.update_min_m,
+            update_min_deg: degrees_of(g.update_min_rad),
             likelihood_field: g.likelihood_field.is_some(),
             search: SearchSection::default(),
             reset: ResetSection::default(),
@@ -1140,6 +1149,9 @@ impl ConfigFile {
                 reinit_min_lost_scans: self.global.reinit_min_lost_scans,
                 squash: self.global.squash,
                 min_particles: self.global.min_particles,
+                beams: self.global.beams,
+                update_min_m: self.global.update_min_m,
+                update_min_rad: self.global.update_min_deg.to_radians(),
                 likelihood_field: if self.global.likelihood_field {
                     Some(self.sensor_model.likelihood_field.to_core()?)
                 } else {

@@ -206,11 +206,25 @@ pub struct GlobalConfig {
     /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
     /// track; at 40 Hz the time rule decides.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. By default 0.1: one scan must not collapse the
-    /// uniform set onto a few aliased hypotheses before motion can tell them apart.
+    /// Squash exponent while global. By default 0.025 (0.1 per 61 beams, over the 241
+    /// beams of [`GlobalConfig::beams`]): one scan must not collapse the set onto a few
+    /// aliased hypotheses before motion can tell them apart.
     pub squash: f64,
     /// Fewest particles while global. By default 2000.
     pub min_particles: usize,
+    /// Beams per scan while global, selected as while tracking. By default 241: the
+    /// field costs one lookup per beam, and aliased places (two parallel corridors,
+    /// a corridor and its mirror image) differ in small features (doorways, recesses)
+    /// that a sparse fan misses. `None`: `filter.beams`.
+    pub beams: Option<usize>,
+    /// While global, a scan updates the filter only once the odometry has moved this far
+    /// since the last update, metres (or turned `update_min_rad`). By default 0.1. A
+    /// robot standing still sees the same scan again and again; weighing each as new
+    /// evidence sharpens the set onto whichever aliased place fits its noise best (as
+    /// nav2_amcl's `update_min_d`, here only while global). 0: every scan.
+    pub update_min_m: f64,
+    /// ... or turned this far, radians. By default 5°.
+    pub update_min_rad: f64,
     /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
     /// with these parameters; the tracking sensor takes over once converged. By default
     /// on, with the field's defaults. `None` keeps the tracking sensor throughout.
@@ -329,8 +343,11 @@ impl Default for GlobalConfig {
             },
             reinit_after_lost_s: Some(0.5),
             reinit_min_lost_scans: 10,
-            squash: 0.1,
+            squash: 0.025,
             min_particles: 2000,
+            beams: Some(241),
+            update_min_m: 0.1,
+            update_min_rad: 5f64.to_radians(),
             likelihood_field: Some(LikelihoodFieldParams::default()),
             search: Some(GlobalSearchConfig::default()),
             reset: None,
@@ -389,6 +406,9 @@ pub struct EventCounters {
     pub no_odometry: u64,
     /// Scans whose sensor update was skipped (no usable beam).
     pub skipped_scans: u64,
+    /// Scans not weighed while global because the robot had not moved enough
+    /// ([`GlobalConfig::update_min_m`]).
+    pub global_held: u64,
     /// Sensor-reset searches run on suspicious scans ([`SensorResetConfig`]).
     pub reset_searches: u64,
     /// Sensor resets: particles added where the scan-matching search explained a scan
@@ -512,6 +532,8 @@ pub struct Localizer {
     search: Option<(GlobalSearch, Option<LikelihoodField>)>,
     /// A global (re-)initialisation waits for a scan to seed from.
     seed_pending: bool,
+    /// Odometry travel (metres, radians) since the last update while global.
+    global_motion: (f64, f64),
     /// When the sensor-reset search last ran, and how many in a row found nothing.
     last_reset_search: Option<Stamp>,
     fruitless_searches: u32,
@@ -550,6 +572,15 @@ impl Localizer {
         }
         if config.filter.beams == 0 {
             return bad("filter.beams", "must be > 0");
+        }
+        if !(config.global.update_min_m >= 0.0 && config.global.update_min_m.is_finite()) {
+            return bad("global.update_min_m", "must be finite and >= 0");
+        }
+        if !(config.global.update_min_rad >= 0.0 && config.global.update_min_rad.is_finite()) {
+            return bad("global.update_min_rad", "must be finite and >= 0");
+        }
+        if config.global.beams == Some(0) {
+            return bad("global.beams", "must be > 0");
         }
         if !(config.filter.squash.is_finite() && config.filter.squash > 0.0) {
             return bad("filter.squash", "must be finite and > 0");
@@ -640,6 +671,7 @@ impl Localizer {
             global_field: None,
             search: None,
             seed_pending: false,
+            global_motion: (0.0, 0.0),
             last_reset_search: None,
             fruitless_searches: 0,
             recent_fit: None,
@@ -1099,6 +1131,19 @@ impl Localizer {
         extrapolated
     }
 
+    /// While global (after the first scan has seeded the set): adds this step's odometry
+    /// to the travel since the last update and says whether the scan should wait for more.
+    fn hold_global(&mut self) -> bool {
+        if !self.global_phase || self.seed_pending {
+            return false;
+        }
+        let d = self.step_delta;
+        self.global_motion.0 += d.x.hypot(d.y);
+        self.global_motion.1 += d.theta.abs();
+        let g = &self.config.global;
+        self.global_motion.0 < g.update_min_m && self.global_motion.1 < g.update_min_rad
+    }
+
     fn process(&mut self, scan: &LaserScan) -> ScanResult {
         let started = self.clock.as_ref().map(|c| c());
         let extrapolated = self.predict_to(scan.stamp);
@@ -1106,6 +1151,7 @@ impl Localizer {
             self.counters.extrapolated += 1;
         }
         let beams = self.select_beams(scan);
+        let held = self.hold_global();
         let mut report = UpdateReport {
             beams,
             skipped: true,
@@ -1124,7 +1170,8 @@ impl Localizer {
             covariance: [[f64::NAN; 3]; 3],
         };
         let mut health;
-        if beams.used > 0 && self.initialized {
+        if beams.used > 0 && self.initialized && !held {
+            self.global_motion = (0.0, 0.0);
             if self.seed_pending && self.global_phase {
                 self.seed_from_scan();
                 report.particles = self.filter.particles().len();
@@ -1207,7 +1254,11 @@ impl Localizer {
                 report,
             };
         }
-        self.counters.skipped_scans += 1;
+        if held {
+            self.counters.global_held += 1;
+        } else {
+            self.counters.skipped_scans += 1;
+        }
         let whole = self.filter.estimate().unwrap_or(nan_estimate);
         let (estimate, clusters, best_weight) = self.cluster_estimate(whole);
         health = self.last_health.unwrap_or(Health {
@@ -1414,7 +1465,11 @@ impl Localizer {
         self.measured_m.clear();
         let mut counts = BeamCounts::default();
         let n = scan.ranges_m.len();
-        let k = self.config.filter.beams.min(n);
+        let k = match (self.global_phase, self.config.global.beams) {
+            (true, Some(k)) => k,
+            _ => self.config.filter.beams,
+        }
+        .min(n);
         if k == 0 || !scan.angle_min_rad.is_finite() || !scan.angle_increment_rad.is_finite() {
             return counts;
         }
