@@ -595,6 +595,68 @@ fn the_search_seeds_the_global_set_at_the_truth() {
     );
 }
 
+#[test]
+fn a_robot_standing_still_does_not_sharpen_the_global_set() {
+    // The first scan of the stream, seen again and again by a robot that does not move:
+    // after the seeding update, no scan may reweigh the set (it would count one view as
+    // many), until the odometry has moved `global.update_min_m`.
+    let s = make_stream(0.2, Pose2::IDENTITY, 4);
+    let mut config = config(Pose2::IDENTITY);
+    config.global.particles = 4000;
+    config.global.kld.max_particles = 4000;
+    // Soft enough that one scan of this small, asymmetric room leaves the set global.
+    config.global.squash = 0.002;
+    let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+    loc.initialize_global(Stamp(0));
+    let still = |k: usize| Odometry {
+        stamp: Stamp::from_secs_f64(k as f64 * 0.025),
+        ..s.odometry[0]
+    };
+    let mut results = Vec::new();
+    let mut after_first = None;
+    for k in 0..=20 {
+        results.extend(loc.push_odometry(still(k)));
+        let mut z = s.scans[0].clone();
+        z.stamp = Stamp::from_secs_f64(k as f64 * 0.025);
+        results.extend(loc.push_scan(z));
+        if k == 0 {
+            assert_eq!(results.len(), 1, "the first scan is processed at once");
+            after_first = Some(loc.filter().particles().log_weights().to_vec());
+        }
+    }
+    results.extend(loc.flush());
+    assert_eq!(results.len(), 21);
+    assert!(
+        !results[0].report.skipped,
+        "the first scan seeds and weighs"
+    );
+    for r in &results[1..] {
+        assert!(
+            r.report.skipped && r.report.global,
+            "{:?} {:?}",
+            r.report,
+            r.health
+        );
+    }
+    assert_eq!(loc.counters().global_held, 20, "{:?}", loc.counters());
+    assert_eq!(loc.counters().skipped_scans, 0);
+    // Not reweighed, not resampled (prediction alone may still diffuse the poses).
+    assert_eq!(
+        Some(loc.filter().particles().log_weights()),
+        after_first.as_deref()
+    );
+    // Moving 0.12 m in x (odometry frame): the next scan is weighed again.
+    let mut moved = still(21);
+    moved.pose = s.odometry[0].pose.compose(Pose2::new(0.12, 0.0, 0.0));
+    results.extend(loc.push_odometry(moved));
+    let mut z = s.scans[0].clone();
+    z.stamp = moved.stamp;
+    results.extend(loc.push_scan(z));
+    results.extend(loc.flush());
+    assert!(!results.last().unwrap().report.skipped);
+    assert_eq!(loc.counters().global_held, 20);
+}
+
 /// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
 type KidnapRun = (Vec<ScanResult>, Vec<(f64, f64, f64)>, f64, Localizer);
 
