@@ -562,6 +562,14 @@ impl<O: Outputs> Worker<O> {
         // runs (`sextant localize --global`) use it.
         config.global.search = None;
         config.global.reset = None;
+        // ... and weighs its global phase on the tracking beam count: 241 beams over the
+        // 60 000 uniform particles take about 50 ms a scan, past a 40 Hz scan's period.
+        // The squash keeps its strength per beam.
+        let tracking_beams = config.filter.beams.max(1);
+        if let Some(k) = config.global.beams.filter(|&k| k > tracking_beams) {
+            config.global.squash *= k as f64 / tracking_beams as f64;
+            config.global.beams = Some(tracking_beams);
+        }
         let mut loc = Localizer::new(grid, config, self.config.seed).map_err(|e| e.to_string())?;
         let epoch = Instant::now();
         loc.set_clock(Box::new(move || epoch.elapsed().as_nanos() as u64));
