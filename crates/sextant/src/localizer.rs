@@ -1151,7 +1151,8 @@ impl Localizer {
             self.counters.extrapolated += 1;
         }
         let beams = self.select_beams(scan);
-        let held = self.hold_global();
+        // A scan without a usable beam is a skipped scan, held or not.
+        let held = self.hold_global() && beams.used > 0;
         let mut report = UpdateReport {
             beams,
             skipped: true,
