@@ -373,10 +373,13 @@ impl<O: Outputs> Worker<O> {
                 }
             }
             Input::NoMotionUpdate => {
-                // Every scan updates the filter (no motion gating), so the next scan is
-                // the update this asks for.
+                // Tracking updates on every scan; only the global phase waits for motion
+                // (`global.update_min_m`). Either way the next scan is the update asked for.
+                if let Some(loc) = &mut self.loc {
+                    loc.request_update();
+                }
                 self.out
-                    .log("no-motion update: every scan updates; nothing to force");
+                    .log("no-motion update: the next scan updates the filter");
             }
             Input::Map(msg) => self.on_map(&msg),
             Input::Shutdown => {}

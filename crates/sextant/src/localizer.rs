@@ -532,8 +532,10 @@ pub struct Localizer {
     search: Option<(GlobalSearch, Option<LikelihoodField>)>,
     /// A global (re-)initialisation waits for a scan to seed from.
     seed_pending: bool,
-    /// Odometry travel (metres, radians) since the last update while global.
-    global_motion: (f64, f64),
+    /// Odometry travel (metres, radians) since the last update while global; `None`: the
+    /// next scan updates whatever the motion (after a (re-)initialisation, or asked for
+    /// by [`Localizer::request_update`]).
+    global_motion: Option<(f64, f64)>,
     /// When the sensor-reset search last ran, and how many in a row found nothing.
     last_reset_search: Option<Stamp>,
     fruitless_searches: u32,
@@ -671,7 +673,7 @@ impl Localizer {
             global_field: None,
             search: None,
             seed_pending: false,
-            global_motion: (0.0, 0.0),
+            global_motion: None,
             last_reset_search: None,
             fruitless_searches: 0,
             recent_fit: None,
@@ -940,6 +942,7 @@ impl Localizer {
         self.outweighed_scans = 0;
         self.recent_fit = None;
         self.recent_field_fit = None;
+        self.global_motion = None;
         if let Some(s) = &mut self.odom_scale {
             s.break_window();
         }
@@ -1131,17 +1134,29 @@ impl Localizer {
         extrapolated
     }
 
-    /// While global (after the first scan has seeded the set): adds this step's odometry
-    /// to the travel since the last update and says whether the scan should wait for more.
+    /// While global: adds this step's odometry to the travel since the last update and
+    /// says whether the scan should wait for more ([`GlobalConfig::update_min_m`]). The
+    /// first scan after a (re-)initialisation, or after [`Localizer::request_update`],
+    /// never waits.
     fn hold_global(&mut self) -> bool {
-        if !self.global_phase || self.seed_pending {
+        let Some((moved_m, turned_rad)) = &mut self.global_motion else {
+            return false;
+        };
+        if !self.global_phase {
             return false;
         }
         let d = self.step_delta;
-        self.global_motion.0 += d.x.hypot(d.y);
-        self.global_motion.1 += d.theta.abs();
+        *moved_m += d.x.hypot(d.y);
+        *turned_rad += d.theta.abs();
         let g = &self.config.global;
-        self.global_motion.0 < g.update_min_m && self.global_motion.1 < g.update_min_rad
+        *moved_m < g.update_min_m && *turned_rad < g.update_min_rad
+    }
+
+    /// Makes the next scan update the filter even if the robot has not moved (nav2's
+    /// `request_nomotion_update`). Only the global phase gates updates by motion; while
+    /// tracking every scan updates anyway.
+    pub fn request_update(&mut self) {
+        self.global_motion = None;
     }
 
     fn process(&mut self, scan: &LaserScan) -> ScanResult {
@@ -1172,7 +1187,7 @@ impl Localizer {
         };
         let mut health;
         if beams.used > 0 && self.initialized && !held {
-            self.global_motion = (0.0, 0.0);
+            self.global_motion = Some((0.0, 0.0));
             if self.seed_pending && self.global_phase {
                 self.seed_from_scan();
                 report.particles = self.filter.particles().len();

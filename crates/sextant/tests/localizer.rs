@@ -645,8 +645,22 @@ fn a_robot_standing_still_does_not_sharpen_the_global_set() {
         Some(loc.filter().particles().log_weights()),
         after_first.as_deref()
     );
+    // Asked for (the ROS node's request_nomotion_update): the next still scan is weighed,
+    // the one after it held again.
+    loc.request_update();
+    for k in 21..=22 {
+        results.extend(loc.push_odometry(still(k)));
+        let mut z = s.scans[0].clone();
+        z.stamp = still(k).stamp;
+        results.extend(loc.push_scan(z));
+    }
+    results.extend(loc.flush());
+    assert_eq!(results.len(), 23);
+    assert!(!results[21].report.skipped && results[21].report.global);
+    assert!(results[22].report.skipped);
+    assert_eq!(loc.counters().global_held, 21);
     // Moving 0.12 m in x (odometry frame): the next scan is weighed again.
-    let mut moved = still(21);
+    let mut moved = still(23);
     moved.pose = s.odometry[0].pose.compose(Pose2::new(0.12, 0.0, 0.0));
     results.extend(loc.push_odometry(moved));
     let mut z = s.scans[0].clone();
@@ -654,7 +668,28 @@ fn a_robot_standing_still_does_not_sharpen_the_global_set() {
     results.extend(loc.push_scan(z));
     results.extend(loc.flush());
     assert!(!results.last().unwrap().report.skipped);
-    assert_eq!(loc.counters().global_held, 20);
+    assert_eq!(loc.counters().global_held, 21);
+}
+
+#[test]
+fn a_uniform_global_start_weighs_its_first_scan_standing_still() {
+    // Without the search (the live node's global start) the first scan is the first
+    // update too: it must not wait for the robot to move.
+    let s = make_stream(0.2, Pose2::IDENTITY, 4);
+    let mut config = config(Pose2::IDENTITY);
+    config.global.particles = 4000;
+    config.global.kld.max_particles = 4000;
+    config.global.search = None;
+    let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+    loc.initialize_global(Stamp(0));
+    let mut results = loc.push_odometry(s.odometry[0]);
+    let mut z = s.scans[0].clone();
+    z.stamp = s.odometry[0].stamp;
+    results.extend(loc.push_scan(z));
+    results.extend(loc.flush());
+    assert_eq!(results.len(), 1);
+    assert!(!results[0].report.skipped && results[0].report.global);
+    assert_eq!(loc.counters().global_held, 0);
 }
 
 /// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
