@@ -695,6 +695,16 @@ fn a_uniform_global_start_weighs_its_first_scan_standing_still() {
 /// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
 type KidnapRun = (Vec<ScanResult>, Vec<(f64, f64, f64)>, f64, Localizer);
 
+/// The errors after the kidnap settle (< 0.3 m and 10° for 5 s) within 3 s of it.
+fn assert_reconverged_within_3s(after: &[(f64, f64, f64)], kidnap_s: f64) {
+    let c = converged_after(after).expect("re-converges");
+    assert!(
+        after[c].0 - kidnap_s <= 3.0,
+        "re-converged {} s after the kidnap",
+        after[c].0 - kidnap_s
+    );
+}
+
 /// The kidnap stream of `kidnap_is_detected_*`.
 fn run_kidnap(reset: bool) -> KidnapRun {
     let (kidnap_s, jump_s) = (4.0, 6.0);
@@ -747,12 +757,7 @@ fn kidnap_is_detected_and_recovered_by_augmented_mcl() {
             .any(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.injected_fraction > 0.0),
         "augmented MCL injects particles after the kidnap"
     );
-    let c = converged_after(&after).expect("re-converges");
-    assert!(
-        after[c].0 - kidnap_s <= 3.0,
-        "re-converged {} s after the kidnap",
-        after[c].0 - kidnap_s
-    );
+    assert_reconverged_within_3s(&after, kidnap_s);
 }
 
 #[test]
@@ -773,12 +778,7 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
             .any(|r| r.health.state != sextant::health::HealthState::Converged),
         "the health leaves `converged` within 1 s"
     );
-    let c = converged_after(&after).expect("re-converges");
-    assert!(
-        after[c].0 - kidnap_s <= 3.0,
-        "re-converged {} s after the kidnap",
-        after[c].0 - kidnap_s
-    );
+    assert_reconverged_within_3s(&after, kidnap_s);
 }
 
 #[test]
