@@ -718,19 +718,27 @@ pub struct GlobalSection {
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. Default 0.025.
+    /// Squash exponent while global. Default 0.1.
     pub squash: f64,
     /// Fewest particles while global. Default 2000.
     pub min_particles: usize,
-    /// Beams per scan while global; `null`: `filter.beams`. Default 241.
+    /// Beams per scan while global on the field; `null`: `filter.beams`. Default null.
     pub beams: Option<usize>,
     /// While global, update only after this much odometry travel, m. Default 0.1.
     pub update_min_m: f64,
     /// ... or this much turning, degrees. Default 5.
     pub update_min_deg: f64,
-    /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global.
-    /// Default true; false keeps the tracking sensor throughout.
+    /// The global phase ends on `converged`, or once the best cluster holds this share of
+    /// the weight and explains the scan inside the health's spread bounds; `null`: on
+    /// `converged` alone. Default 0.95.
+    pub exit_cluster_weight: Option<f64>,
+    /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global,
+    /// down to `ray_cast_below` particles. Default false: the tracking sensor throughout.
     pub likelihood_field: bool,
+    /// With the field on, weigh with the tracking sensor once the set has this many
+    /// particles or fewer (`filter.beams`, squash scaled per beam); 0: the field
+    /// throughout. Default 10000.
+    pub ray_cast_below: usize,
     /// Seed from a scan-matching search of the first scan (`sextant::global_search`).
     pub search: SearchSection,
     /// Sensor resetting while tracking (`sextant::localizer::SensorResetConfig`).
@@ -869,7 +877,9 @@ impl Default for GlobalSection {
             beams: g.beams,
             update_min_m: g.update_min_m,
             update_min_deg: degrees_of(g.update_min_rad),
+            exit_cluster_weight: g.exit_cluster_weight,
             likelihood_field: g.likelihood_field.is_some(),
+            ray_cast_below: g.ray_cast_below,
             search: SearchSection::default(),
             reset: ResetSection::default(),
         }
@@ -1040,6 +1050,9 @@ impl ConfigFile {
                 names.join(", ")
             )
         })?;
+        // Checked even when neither the tracking sensor nor the global phase uses it: a
+        // bad section is an error, not a silent default for a later switch.
+        let field = self.sensor_model.likelihood_field.to_core()?;
         let v = &self.motion.velocity;
         let o = &self.motion.odom_delta;
         let motion = match self.motion.model {
@@ -1099,9 +1112,7 @@ impl ConfigFile {
             },
             sensor: match self.sensor_model.model {
                 SensorKind::Beam => SensorModel::Beam,
-                SensorKind::LikelihoodField => {
-                    SensorModel::LikelihoodField(self.sensor_model.likelihood_field.to_core()?)
-                }
+                SensorKind::LikelihoodField => SensorModel::LikelihoodField(field),
             },
             motion,
             beam: sextant::models::BeamModelParams {
@@ -1152,11 +1163,9 @@ impl ConfigFile {
                 beams: self.global.beams,
                 update_min_m: self.global.update_min_m,
                 update_min_rad: self.global.update_min_deg.to_radians(),
-                likelihood_field: if self.global.likelihood_field {
-                    Some(self.sensor_model.likelihood_field.to_core()?)
-                } else {
-                    None
-                },
+                exit_cluster_weight: self.global.exit_cluster_weight,
+                likelihood_field: self.global.likelihood_field.then_some(field),
+                ray_cast_below: self.global.ray_cast_below,
                 search: self.global.search.to_core(),
                 reset: self.global.reset.enabled.then_some(SensorResetConfig {
                     trigger_ratio: self.global.reset.trigger_ratio,

@@ -565,9 +565,16 @@ impl<O: Outputs> Worker<O> {
         // runs (`sextant localize --global`) use it.
         config.global.search = None;
         config.global.reset = None;
-        // ... and weighs its global phase on the tracking beam count: 241 beams over the
-        // 60 000 uniform particles take about 50 ms a scan, past a 40 Hz scan's period.
-        // The squash keeps its strength per beam.
+        // ... and weighs its global phase with the likelihood field while the set is
+        // large: ray casting 60 000 uniform particles takes about 0.3 s a scan, far past
+        // a 40 Hz scan's period (the field: a lookup per beam). Below
+        // `global.ray_cast_below` particles the tracking sensor takes over. The field
+        // stays on the tracking beam count (a denser fan over 60 000 particles costs
+        // about 50 ms a scan); the squash keeps its strength per beam.
+        if config.global.likelihood_field.is_none() {
+            config.global.likelihood_field =
+                Some(sextant::models::LikelihoodFieldParams::default());
+        }
         let tracking_beams = config.filter.beams.max(1);
         if let Some(k) = config.global.beams.filter(|&k| k > tracking_beams) {
             config.global.squash *= k as f64 / tracking_beams as f64;

@@ -207,16 +207,16 @@ pub struct GlobalConfig {
     /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
     /// track; at 40 Hz the time rule decides.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. By default 0.025 (0.1 per 61 beams, over the 241
-    /// beams of [`GlobalConfig::beams`]): one scan must not collapse the set onto a few
-    /// aliased hypotheses before motion can tell them apart.
+    /// Squash exponent while global. By default 0.1 (the tracking 0.25 over the same
+    /// beams): one scan must not collapse the set onto a few aliased hypotheses before
+    /// motion can tell them apart.
     pub squash: f64,
     /// Fewest particles while global. By default 2000.
     pub min_particles: usize,
-    /// Beams per scan while global, selected as while tracking. By default 241: the
-    /// field costs one lookup per beam, and aliased places (two parallel corridors,
-    /// a corridor and its mirror image) differ in small features (doorways, recesses)
-    /// that a sparse fan misses. `None`: `filter.beams`.
+    /// Beams per scan while the global phase weighs with the field
+    /// ([`GlobalConfig::likelihood_field`]), selected as while tracking; the field costs
+    /// one lookup per beam, so a denser fan is cheap there (the squash must then shrink
+    /// in proportion). By default `None`: `filter.beams`.
     pub beams: Option<usize>,
     /// While global, a scan updates the filter only once the odometry has moved this far
     /// since the last update, metres (or turned `update_min_rad`). By default 0.1. A
@@ -226,10 +226,32 @@ pub struct GlobalConfig {
     pub update_min_m: f64,
     /// ... or turned this far, radians. By default 5°.
     pub update_min_rad: f64,
-    /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
-    /// with these parameters; the tracking sensor takes over once converged. By default
-    /// on, with the field's defaults. `None` keeps the tracking sensor throughout.
+    /// The global phase ends when the health is `converged`, or once the best cluster
+    /// holds this share of the weight and explains the scan (smoothed fraction ≥
+    /// `health.fraction_high`) with a spread inside the health's zero-score bounds
+    /// (`spread_high_m`, `spread_high_rad`). By default 0.95. The soft global squash holds
+    /// a single hypothesis about 0.4 m wide on a race-track straight, wider than the
+    /// health's `converged` spread: waiting for `converged` kept the phase on for seconds
+    /// while its mean drifted along the track, and the tracking squash sharpens it in a
+    /// few scans. (Requiring this share on `converged` too, so that two tight clusters
+    /// could not end the phase, lost 2 of 50 Levine runs: the phase outlasted 5 s.)
+    /// `None`: the phase ends on `converged` alone.
+    pub exit_cluster_weight: Option<f64>,
+    /// Weigh with the likelihood field while global (cheap: no ray casting), with these
+    /// parameters, while the set is larger than [`GlobalConfig::ray_cast_below`]. By
+    /// default `None`: the tracking sensor (the beam model, ray cast) throughout the
+    /// phase. The field cannot tell an endpoint on a wall from one just behind it, and
+    /// aliased places (Levine's mirror-image corridors, 8.8 m apart) differ mostly in the
+    /// few beams that look through a far opening, where a cast range differs by metres:
+    /// with the field (241 beams) 45 of 50 Levine global runs converged within 5 s, with
+    /// the beam model 48. The live node, which must keep up with its scans from a
+    /// 60 000-particle uniform start, turns the field on.
     pub likelihood_field: Option<LikelihoodFieldParams>,
+    /// With the field on, the global phase weighs with the tracking sensor once the set
+    /// has shrunk to this many particles or fewer, with `filter.beams` beams and the
+    /// global squash scaled to the same strength per beam (`squash × beams /
+    /// filter.beams`). By default 10 000. 0: the field throughout the phase.
+    pub ray_cast_below: usize,
     /// Seed the global particles from a scan-matching search of the first scan
     /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
     /// uniform draw.
@@ -344,12 +366,14 @@ impl Default for GlobalConfig {
             },
             reinit_after_lost_s: Some(0.5),
             reinit_min_lost_scans: 10,
-            squash: 0.025,
+            squash: 0.1,
             min_particles: 2000,
-            beams: Some(241),
+            beams: None,
             update_min_m: 0.1,
             update_min_rad: 5f64.to_radians(),
-            likelihood_field: Some(LikelihoodFieldParams::default()),
+            exit_cluster_weight: Some(0.95),
+            likelihood_field: None,
+            ray_cast_below: 10_000,
             search: Some(GlobalSearchConfig::default()),
             reset: None,
         }
@@ -537,6 +561,8 @@ pub struct Localizer {
     /// next scan updates whatever the motion (after a (re-)initialisation, or asked for
     /// by [`Localizer::request_update`]).
     global_motion: Option<(f64, f64)>,
+    /// This scan is weighed with the global field ([`GlobalConfig::ray_cast_below`]).
+    global_weighs_field: bool,
     /// When the sensor-reset search last ran, and how many in a row found nothing.
     last_reset_search: Option<Stamp>,
     fruitless_searches: u32,
@@ -581,6 +607,11 @@ impl Localizer {
         }
         if !(config.global.update_min_rad >= 0.0 && config.global.update_min_rad.is_finite()) {
             return bad("global.update_min_rad", "must be finite and >= 0");
+        }
+        if let Some(w) = config.global.exit_cluster_weight
+            && !(w > 0.0 && w <= 1.0)
+        {
+            return bad("global.exit_cluster_weight", "must be in (0, 1]");
         }
         if config.global.beams == Some(0) {
             return bad("global.beams", "must be > 0");
@@ -675,6 +706,7 @@ impl Localizer {
             search: None,
             seed_pending: false,
             global_motion: None,
+            global_weighs_field: false,
             last_reset_search: None,
             fruitless_searches: 0,
             recent_fit: None,
@@ -1166,6 +1198,9 @@ impl Localizer {
         if extrapolated {
             self.counters.extrapolated += 1;
         }
+        self.global_weighs_field = self.global_phase
+            && self.global_field.is_some()
+            && self.filter.particles().len() > self.config.global.ray_cast_below;
         let beams = self.select_beams(scan);
         // A scan without a usable beam is a skipped scan, held or not.
         let held = self.hold_global() && beams.used > 0;
@@ -1193,13 +1228,18 @@ impl Localizer {
                 self.seed_from_scan();
                 report.particles = self.filter.particles().len();
             }
-            self.filter.set_squash(if self.global_phase {
-                self.config.global.squash
+            let g = &self.config.global;
+            self.filter.set_squash(if self.global_weighs_field {
+                g.squash
+            } else if self.global_phase {
+                // The tracking sensor on `filter.beams`: the same strength per beam.
+                let k = g.beams.unwrap_or(self.config.filter.beams) as f64;
+                g.squash * k / self.config.filter.beams.max(1) as f64
             } else {
                 self.config.filter.squash
             });
-            let field = if self.global_phase {
-                self.global_field.as_ref().or(self.tracking_field.as_ref())
+            let field = if self.global_weighs_field {
+                self.global_field.as_ref()
             } else {
                 self.tracking_field.as_ref()
             };
@@ -1246,7 +1286,7 @@ impl Localizer {
                 }
                 report.particles = self.filter.particles().len();
             }
-            if self.global_phase && health.state == HealthState::Converged {
+            if self.global_phase && self.global_settled(&health) {
                 self.global_phase = false;
             }
             report.reinitialized = self.check_lost(scan.stamp, health);
@@ -1410,6 +1450,22 @@ impl Localizer {
         );
     }
 
+    /// True when the global phase may end ([`GlobalConfig::exit_cluster_weight`]).
+    fn global_settled(&self, health: &Health) -> bool {
+        if health.state == HealthState::Converged {
+            return true;
+        }
+        let Some(w) = self.config.global.exit_cluster_weight else {
+            return false;
+        };
+        let h = &self.config.health;
+        let i = &health.inputs;
+        i.best_cluster_weight >= w
+            && health.smoothed_fraction >= h.fraction_high
+            && i.spread_m < h.spread_high_m
+            && i.spread_rad < h.spread_high_rad
+    }
+
     /// Resamples when due. Returns (resampled, injected fraction).
     fn resample(&mut self, ess: f64, health: Health) -> (bool, f64) {
         let n = self.filter.particles().len();
@@ -1482,7 +1538,7 @@ impl Localizer {
         self.measured_m.clear();
         let mut counts = BeamCounts::default();
         let n = scan.ranges_m.len();
-        let k = match (self.global_phase, self.config.global.beams) {
+        let k = match (self.global_weighs_field, self.config.global.beams) {
             (true, Some(k)) => k,
             _ => self.config.filter.beams,
         }

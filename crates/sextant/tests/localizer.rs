@@ -6,6 +6,7 @@ use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sextant::localizer::{Localizer, LocalizerConfig, ScanResult};
 use sextant::map::{CellState, GridGeometry, OccupancyGrid};
+use sextant::models::LikelihoodFieldParams;
 use sextant::msg::{LaserScan, Odometry, Stamp};
 use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
 use sextant::{Pose2, angle_diff};
@@ -554,6 +555,100 @@ fn global_localization_converges_and_shrinks() {
         last.report.particles
     );
     assert_eq!(last.health.state, sextant::health::HealthState::Converged);
+}
+
+#[test]
+fn the_global_phase_ends_when_one_cluster_holds_the_weight() {
+    // The phase ends right after the first scan whose health is `converged` or whose best
+    // cluster holds `exit_cluster_weight` of the weight, explains the scan and lies inside
+    // the health's spread bounds; with the rule off, right after the first `converged`.
+    let s = make_stream(12.0, Pose2::IDENTITY, 4);
+    let end_of_phase = |exit: Option<f64>| {
+        let mut config = config(Pose2::IDENTITY);
+        config.global.particles = 8000;
+        config.global.kld.max_particles = 8000;
+        config.global.exit_cluster_weight = exit;
+        // The field's soft, broad cloud and a strict `converged` (as the broad cloud of
+        // a race-track straight meets it late), so that the rules end the phase at
+        // different scans.
+        config.global.likelihood_field = Some(LikelihoodFieldParams::default());
+        config.global.ray_cast_below = 0;
+        config.global.beams = Some(241);
+        config.global.squash = 0.025;
+        config.health.converged_score = 0.97;
+        let h = config.health;
+        let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+        loc.initialize_global(Stamp(0));
+        let results = run_sequential(&mut loc, &s);
+        let settled = |r: &ScanResult| {
+            let i = &r.health.inputs;
+            r.health.state == sextant::health::HealthState::Converged
+                || exit.is_some_and(|w| {
+                    i.best_cluster_weight >= w
+                        && r.health.smoothed_fraction >= h.fraction_high
+                        && i.spread_m < h.spread_high_m
+                        && i.spread_rad < h.spread_high_rad
+                })
+        };
+        let first = results
+            .iter()
+            .position(|r| !r.report.skipped && settled(r))
+            .expect("the phase settles");
+        assert!(results[..=first].iter().all(|r| r.report.global));
+        assert!(
+            results[first + 1..].iter().all(|r| !r.report.global),
+            "the phase ended after scan {first}"
+        );
+        first
+    };
+    let (by_weight, by_health) = (end_of_phase(Some(0.95)), end_of_phase(None));
+    assert!(
+        by_weight < by_health,
+        "{by_weight} scans with the rule, {by_health} without"
+    );
+}
+
+#[test]
+fn the_global_field_hands_over_to_ray_casting_below_its_count() {
+    // With the field on, a scan is weighed on the field's 241 beams while the set holds
+    // more than `ray_cast_below` particles, and on the tracking sensor's `filter.beams`
+    // once it has shrunk to that count; the phase still converges.
+    let s = make_stream(12.0, Pose2::IDENTITY, 4);
+    let mut config = config(Pose2::IDENTITY);
+    config.global.particles = 8000;
+    config.global.kld.max_particles = 8000;
+    config.global.likelihood_field = Some(LikelihoodFieldParams::default());
+    config.global.beams = Some(241);
+    config.global.squash = 0.025;
+    config.global.ray_cast_below = 7999;
+    // A strict `converged` and no early exit, so that the phase outlasts its first scans.
+    config.health.converged_score = 0.97;
+    config.global.exit_cluster_weight = None;
+    let tracking_beams = config.filter.beams as u64;
+    let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+    loc.initialize_global(Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    let weighed: Vec<&ScanResult> = results
+        .iter()
+        .filter(|r| r.report.global && !r.report.skipped)
+        .collect();
+    for r in &weighed {
+        let expected = if r.report.particles > 7999 {
+            241
+        } else {
+            tracking_beams
+        };
+        assert_eq!(
+            r.report.beams.used as u64, expected,
+            "{} particles",
+            r.report.particles
+        );
+    }
+    assert!(weighed.iter().any(|r| r.report.particles > 7999));
+    assert!(weighed.iter().any(|r| r.report.particles <= 7999));
+    let errs = errors(&results, &s);
+    let c = converged_after(&errs).expect("global localization converges");
+    assert!(errs[c].0 <= 5.0, "converged only at {} s", errs[c].0);
 }
 
 #[test]
