@@ -607,7 +607,7 @@ pub struct KldSection {
     /// Adaptive count in tracking. Default true (false: a fixed `filter.particles`); ignored
     /// under `global:`.
     pub enabled: bool,
-    /// Fewest particles. Default 500 (also 500 under `global:`).
+    /// Fewest particles. Default 300 (500 under `global:`).
     pub min_particles: usize,
     /// Most particles. Default 2000 (60000 under `global:`).
     pub max_particles: usize,

@@ -127,13 +127,12 @@ pub struct LocalizerConfig {
     /// Most scans that may wait for odometry; beyond it the oldest is processed with
     /// extrapolated odometry. By default 400 (10 s at 40 Hz).
     pub max_pending_scans: usize,
-    /// Adaptive particle count in tracking. By default on: KLD-sampling between 500 and
+    /// Adaptive particle count in tracking. By default on: KLD-sampling between 300 and
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
     /// `filter.particles`. In steady tracking the cloud fills a few bins and the count sits
-    /// at the floor. The floor is set by accuracy: on the shared f1tenth bags (five seeds
-    /// each) 500 particles track within 9 % of a fixed 1000's APE, 300 within 11–16 %.
-    /// When the cloud spreads (injection, a bad odometry step) the count rises with the
-    /// bins it fills.
+    /// at the floor (on the shared f1tenth bags 300 particles track within 0.02–0.035 m,
+    /// against 0.011–0.026 m for a fixed 1000, at about three times the speed); when it
+    /// spreads (injection, a bad odometry step) the count rises with the bins it fills.
     /// `None`: a fixed `filter.particles`.
     pub kld: Option<KldConfig>,
     /// Augmented-MCL random injection. By default on.
@@ -395,7 +394,7 @@ impl Default for LocalizerConfig {
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
             kld: Some(KldConfig {
-                min_particles: 500,
+                min_particles: 300,
                 max_particles: 2000,
                 ..KldConfig::default()
             }),
