@@ -718,11 +718,11 @@ pub struct GlobalSection {
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. Default 0.1.
+    /// Squash exponent while global. Default 0.025.
     pub squash: f64,
     /// Fewest particles while global. Default 2000.
     pub min_particles: usize,
-    /// Beams per scan while global on the field; `null`: `filter.beams`. Default null.
+    /// Beams per scan while global on the field; `null`: `filter.beams`. Default 241.
     pub beams: Option<usize>,
     /// While global, update only after this much odometry travel, m. Default 0.1.
     pub update_min_m: f64,
@@ -733,11 +733,12 @@ pub struct GlobalSection {
     /// `converged` alone. Default 0.95.
     pub exit_cluster_weight: Option<f64>,
     /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global,
-    /// down to `ray_cast_below` particles. Default false: the tracking sensor throughout.
+    /// down to `ray_cast_below` particles. Default true; false: the tracking sensor
+    /// throughout.
     pub likelihood_field: bool,
     /// With the field on, weigh with the tracking sensor once the set has this many
     /// particles or fewer (`filter.beams`, squash scaled per beam); 0: the field
-    /// throughout. Default 10000.
+    /// throughout. Default 0.
     pub ray_cast_below: usize,
     /// Seed from a scan-matching search of the first scan (`sextant::global_search`).
     pub search: SearchSection,

@@ -206,16 +206,17 @@ pub struct GlobalConfig {
     /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
     /// track; at 40 Hz the time rule decides.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. By default 0.1 (the tracking 0.25 over the same
-    /// beams): one scan must not collapse the set onto a few aliased hypotheses before
-    /// motion can tell them apart.
+    /// Squash exponent while global. By default 0.025 (0.1 per 61 beams, over the 241
+    /// beams of [`GlobalConfig::beams`]): one scan must not collapse the set onto a few
+    /// aliased hypotheses before motion can tell them apart.
     pub squash: f64,
     /// Fewest particles while global. By default 2000.
     pub min_particles: usize,
     /// Beams per scan while the global phase weighs with the field
-    /// ([`GlobalConfig::likelihood_field`]), selected as while tracking; the field costs
-    /// one lookup per beam, so a denser fan is cheap there (the squash must then shrink
-    /// in proportion). By default `None`: `filter.beams`.
+    /// ([`GlobalConfig::likelihood_field`]), selected as while tracking. By default 241:
+    /// the field costs one lookup per beam, and aliased places (two parallel corridors,
+    /// a corridor and its mirror image) differ in small features that a sparse fan
+    /// misses. `None`: `filter.beams`.
     pub beams: Option<usize>,
     /// While global, a scan updates the filter only once the odometry has moved this far
     /// since the last update, metres (or turned `update_min_rad`). By default 0.1. A
@@ -236,20 +237,23 @@ pub struct GlobalConfig {
     /// could not end the phase, lost 2 of 50 Levine runs: the phase outlasted 5 s.)
     /// `None`: the phase ends on `converged` alone.
     pub exit_cluster_weight: Option<f64>,
-    /// Weigh with the likelihood field while global (cheap: no ray casting), with these
-    /// parameters, while the set is larger than [`GlobalConfig::ray_cast_below`]. By
-    /// default `None`: the tracking sensor (the beam model, ray cast) throughout the
-    /// phase. The field cannot tell an endpoint on a wall from one just behind it, and
-    /// aliased places (Levine's mirror-image corridors, 8.8 m apart) differ mostly in the
-    /// few beams that look through a far opening, where a cast range differs by metres:
-    /// with the field (241 beams) 45 of 50 Levine global runs converged within 5 s, with
-    /// the beam model 48. The live node, which must keep up with its scans from a
-    /// 60 000-particle uniform start, turns the field on.
+    /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
+    /// with these parameters, while the set is larger than
+    /// [`GlobalConfig::ray_cast_below`]; the tracking sensor takes over once the phase
+    /// ends. By default on, with the field's defaults. `None`: the tracking sensor (ray
+    /// cast, `filter.beams`) throughout the phase.
+    /// - The field cannot tell an endpoint on a wall from one just behind it, and
+    ///   Levine's mirror-image corridors differ mostly in beams that look through a far
+    ///   opening: ray casting converged in 48 of 50 Levine runs against the field's 45.
+    /// - On the race tracks the field did better (Spielberg 50 against 48, Monza 47
+    ///   against 44, and more kidnap recoveries), and the race tracks are the first
+    ///   users', so the field stays the default.
     pub likelihood_field: Option<LikelihoodFieldParams>,
     /// With the field on, the global phase weighs with the tracking sensor once the set
     /// has shrunk to this many particles or fewer, with `filter.beams` beams and the
     /// global squash scaled to the same strength per beam (`squash × beams /
-    /// filter.beams`). By default 10 000. 0: the field throughout the phase.
+    /// filter.beams`). By default 0: the field throughout the phase. (10 000 passed 2 of
+    /// the 5 Levine seeds that fail with the field; ray casting throughout passed 4.)
     pub ray_cast_below: usize,
     /// Seed the global particles from a scan-matching search of the first scan
     /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
@@ -365,14 +369,14 @@ impl Default for GlobalConfig {
             },
             reinit_after_lost_s: Some(0.5),
             reinit_min_lost_scans: 10,
-            squash: 0.1,
+            squash: 0.025,
             min_particles: 2000,
-            beams: None,
+            beams: Some(241),
             update_min_m: 0.1,
             update_min_rad: 5f64.to_radians(),
             exit_cluster_weight: Some(0.95),
-            likelihood_field: None,
-            ray_cast_below: 10_000,
+            likelihood_field: Some(LikelihoodFieldParams::default()),
+            ray_cast_below: 0,
             search: Some(GlobalSearchConfig::default()),
             reset: None,
         }
