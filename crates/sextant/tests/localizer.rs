@@ -154,6 +154,14 @@ fn config(base_from_laser: Pose2) -> LocalizerConfig {
 }
 
 /// Feeds both streams in stamp order (odometry first on ties) and flushes.
+/// The default config with a global budget of `particles` (and KLD capped there).
+fn global_config(particles: usize) -> LocalizerConfig {
+    let mut c = config(Pose2::IDENTITY);
+    c.global.particles = particles;
+    c.global.kld.max_particles = particles;
+    c
+}
+
 fn run_sequential(loc: &mut Localizer, s: &Stream) -> Vec<ScanResult> {
     let mut out = Vec::new();
     let (mut i, mut j) = (0, 0);
@@ -534,9 +542,7 @@ fn make_kidnap_stream(duration_s: f64, kidnap_s: f64, jump_s: f64, seed: u64) ->
 #[test]
 fn global_localization_converges_and_shrinks() {
     let s = make_stream(12.0, Pose2::IDENTITY, 4);
-    let mut config = config(Pose2::IDENTITY);
-    config.global.particles = 8000;
-    config.global.kld.max_particles = 8000;
+    let config = global_config(8000);
     let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
     loc.initialize_global(Stamp(0));
     let results = run_sequential(&mut loc, &s);
@@ -564,9 +570,7 @@ fn the_global_phase_ends_when_one_cluster_holds_the_weight() {
     // the health's spread bounds; with the rule off, right after the first `converged`.
     let s = make_stream(12.0, Pose2::IDENTITY, 4);
     let end_of_phase = |exit: Option<f64>| {
-        let mut config = config(Pose2::IDENTITY);
-        config.global.particles = 8000;
-        config.global.kld.max_particles = 8000;
+        let mut config = global_config(8000);
         config.global.exit_cluster_weight = exit;
         // The field's soft, broad cloud and a strict `converged` (as the broad cloud of
         // a race-track straight meets it late), so that the rules end the phase at
@@ -614,9 +618,7 @@ fn the_global_field_hands_over_to_ray_casting_below_its_count() {
     // more than `ray_cast_below` particles, and on the tracking sensor's `filter.beams`
     // once it has shrunk to that count; the phase still converges.
     let s = make_stream(12.0, Pose2::IDENTITY, 4);
-    let mut config = config(Pose2::IDENTITY);
-    config.global.particles = 8000;
-    config.global.kld.max_particles = 8000;
+    let mut config = global_config(8000);
     config.global.likelihood_field = Some(LikelihoodFieldParams::default());
     config.global.beams = Some(241);
     config.global.squash = 0.025;
@@ -657,9 +659,7 @@ fn the_search_seeds_the_global_set_at_the_truth() {
     // scan-matching search against a uniform draw of the same size and seed.
     let s = make_stream(0.2, Pose2::IDENTITY, 4);
     let near_truth = |search: bool| {
-        let mut config = config(Pose2::IDENTITY);
-        config.global.particles = 8000;
-        config.global.kld.max_particles = 8000;
+        let mut config = global_config(8000);
         if !search {
             config.global.search = None;
         }
@@ -696,9 +696,7 @@ fn a_robot_standing_still_does_not_sharpen_the_global_set() {
     // after the seeding update, no scan may reweigh the set (it would count one view as
     // many), until the odometry has moved `global.update_min_m`.
     let s = make_stream(0.2, Pose2::IDENTITY, 4);
-    let mut config = config(Pose2::IDENTITY);
-    config.global.particles = 4000;
-    config.global.kld.max_particles = 4000;
+    let mut config = global_config(4000);
     // Soft enough that one scan of this small, asymmetric room leaves the set global.
     config.global.squash = 0.002;
     let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
@@ -771,9 +769,7 @@ fn a_uniform_global_start_weighs_its_first_scan_standing_still() {
     // Without the search (the live node's global start) the first scan is the first
     // update too: it must not wait for the robot to move.
     let s = make_stream(0.2, Pose2::IDENTITY, 4);
-    let mut config = config(Pose2::IDENTITY);
-    config.global.particles = 4000;
-    config.global.kld.max_particles = 4000;
+    let mut config = global_config(4000);
     config.global.search = None;
     let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
     loc.initialize_global(Stamp(0));
