@@ -9,8 +9,8 @@
 //!   jumps a random 25–75 % of the path ahead without odometry knowing; success =
 //!   re-converged within 3 s of the jump; "lost detected" = the health state turns `lost`
 //!   or `uncertain` within 1 s of the jump.
-//! - `slip`: odometry over- or under-reads speed by `--scale-error` (alternating + and −)
-//!   with a yaw-rate bias; success = APE RMSE ≤ 0.10 m.
+//! - `slip`: odometry over- or under-reads speed by `--scale-error` (+ on even seeds, − on
+//!   odd ones) with a yaw-rate bias; success = APE RMSE ≤ 0.10 m.
 //!
 //! Paths: a `*_centerline.csv` beside the map yaml when there is one (race tracks, racing
 //! speed profile), else a route generated through the enclosed free space (indoor speeds).
@@ -188,10 +188,10 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
                 })
             }
             Kind::Slip => {
-                let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                let (speed_scale, yaw_rate_bias_rps) = slip_of_seed(seed, args.scale_error);
                 sim.odometry = OdometryConfig {
-                    speed_scale: 1.0 + sign * args.scale_error,
-                    yaw_rate_bias_rps: 0.05 * sign,
+                    speed_scale,
+                    yaw_rate_bias_rps,
                     ..sim.odometry
                 };
             }
@@ -322,4 +322,24 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The slip of a run: (odometry speed scale, yaw-rate bias rad/s), over-reading on even
+/// seeds and under-reading on odd ones. It depends on the seed alone, so that a run
+/// repeated on its own (`--seed S --runs 1`) is the run of the batch.
+fn slip_of_seed(seed: u64, scale_error: f64) -> (f64, f64) {
+    let sign = if seed % 2 == 0 { 1.0 } else { -1.0 };
+    (1.0 + sign * scale_error, 0.05 * sign)
+}
+
+#[cfg(test)]
+mod slip_tests {
+    use super::slip_of_seed;
+
+    #[test]
+    fn the_slip_of_a_run_follows_its_seed() {
+        assert_eq!(slip_of_seed(0, 0.2), (1.2, 0.05));
+        assert_eq!(slip_of_seed(3, 0.2), (0.8, -0.05));
+        assert_eq!(slip_of_seed(10, 0.1), (1.1, 0.05));
+    }
 }
