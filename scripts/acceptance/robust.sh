@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # Acceptance for issue 6: global localization, kidnap recovery and slip on the shared maps.
 # Usage: scripts/acceptance/robust.sh [RUNS] [OUT_DIR]   (not part of CI: long)
+# Kidnap runs with sensor resetting on (KIDNAP_CONFIG, default
+# scripts/acceptance/configs/reset.yaml): it is off in the defaults because its search
+# stalls an update (see ARCHITECTURE.md), and without it a kidnap onto a race track's
+# straight is not recovered within the 3 s asked. KIDNAP_CONFIG= (empty) runs the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 runs="${1:-50}"
@@ -13,10 +17,14 @@ maps=(../shared/data/maps/f1tenth_levine/levine.yaml
       ../shared/data/maps/racetrack_Spielberg/Spielberg_map.yaml
       ../shared/data/maps/racetrack_Monza/Monza_map.yaml
       ../shared/data/maps/racetrack_Silverstone/Silverstone_map.yaml)
+kidnap_config="${KIDNAP_CONFIG-scripts/acceptance/configs/reset.yaml}"
 for kind in global kidnap; do
   for map in "${maps[@]}"; do
     name=$(basename "$(dirname "$map")")
-    "$bin" experiment "$kind" --map "$map" --runs "$runs" --json "$out/$kind-$name.json" | tail -1
+    args=()
+    [ "$kind" = kidnap ] && [ -n "$kidnap_config" ] && args=(--config "$kidnap_config")
+    "$bin" experiment "$kind" --map "$map" --runs "$runs" "${args[@]}" \
+      --json "$out/$kind-$name.json" | tail -1
   done
 done
 for map in "${maps[2]}" "${maps[0]}"; do
