@@ -328,7 +328,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
 /// seeds and under-reading on odd ones. It depends on the seed alone, so that a run
 /// repeated on its own (`--seed S --runs 1`) is the run of the batch.
 fn slip_of_seed(seed: u64, scale_error: f64) -> (f64, f64) {
-    let sign = if seed % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = if seed.is_multiple_of(2) { 1.0 } else { -1.0 };
     (1.0 + sign * scale_error, 0.05 * sign)
 }
 
