@@ -153,7 +153,6 @@ fn config(base_from_laser: Pose2) -> LocalizerConfig {
     }
 }
 
-/// Feeds both streams in stamp order (odometry first on ties) and flushes.
 /// The default config with a global budget of `particles` (and KLD capped there).
 fn global_config(particles: usize) -> LocalizerConfig {
     let mut c = config(Pose2::IDENTITY);
@@ -162,6 +161,7 @@ fn global_config(particles: usize) -> LocalizerConfig {
     c
 }
 
+/// Feeds both streams in stamp order (odometry first on ties) and flushes.
 fn run_sequential(loc: &mut Localizer, s: &Stream) -> Vec<ScanResult> {
     let mut out = Vec::new();
     let (mut i, mut j) = (0, 0);
