@@ -252,8 +252,10 @@ pub struct GlobalConfig {
     /// With the field on, the global phase weighs with the tracking sensor once the set
     /// has shrunk to this many particles or fewer, with `filter.beams` beams and the
     /// global squash scaled to the same strength per beam (`squash × beams /
-    /// filter.beams`). By default 0: the field throughout the phase. (10 000 passed 2 of
-    /// the 5 Levine seeds that fail with the field; ray casting throughout passed 4.)
+    /// filter.beams`). By default 0: the field throughout the phase. (Of the 5 Levine
+    /// seeds that fail with the field, 10 000 passed 2, 3000 passed 3 and ray casting
+    /// throughout 4; but over 50 Levine seeds 3000 converged in 44 against the field's
+    /// 45, failing others.)
     pub ray_cast_below: usize,
     /// Seed the global particles from a scan-matching search of the first scan
     /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
