@@ -91,7 +91,7 @@ odometry:
 
 kld:                           # adaptive particle count while tracking (starts from filter.particles)
   enabled: true
-  min_particles: 300
+  min_particles: 500
   max_particles: 2000
   epsilon: 0.05                # K-L divergence bound
   quantile_p: 0.99             # 1 - delta

@@ -387,10 +387,12 @@ impl ParticleFilter {
         indices
     }
 
-    /// Resamples by `plan`: systematic selection, then (KLD) a random order in which
-    /// samples are taken until the KLD bound for the bins they occupy is met, and with
-    /// probability `inject_fraction` each new particle is drawn from `free` instead
-    /// (augmented MCL). Weights become uniform. Returns the new count.
+    /// Resamples by `plan`: systematic selection of the plan's count. Under KLD the count
+    /// is found first, as KLD-sampling draws it (Fox 2003): samples in a random order of a
+    /// systematic draw of `max_particles`, taken until the bound for the bins they occupy
+    /// is met; the set is then a systematic draw of that count. With probability
+    /// `inject_fraction` each new particle is drawn from `free` instead (augmented MCL),
+    /// in both steps. Weights become uniform. Returns the new count.
     pub fn resample_with(&mut self, plan: &ResamplePlan, free: Option<&FreeSpace>) -> usize {
         let n = self.set.len();
         if n == 0 {
@@ -423,15 +425,23 @@ impl ParticleFilter {
                 let z = normal_quantile(k.quantile_p);
                 let mut bins = BTreeSet::new();
                 let mut needed = lo;
+                let mut taken = 0;
                 for &i in &candidates {
-                    if poses.len() >= needed.max(lo) {
+                    if taken >= needed.max(lo) {
                         break;
                     }
                     let p = self.draw_or_inject(i, inject, free);
                     if bins.insert(k.bins.key(p)) {
                         needed = kld_sample_count(bins.len(), k.epsilon, z).clamp(lo, hi);
                     }
-                    poses.push(p);
+                    taken += 1;
+                }
+                // The sequence above only sizes the set. The set itself is a fresh
+                // systematic draw of that size: the first `taken` of a shuffled draw are a
+                // simple random sample (nearly multinomial), whose selection noise makes a
+                // small tracking cloud wander; the systematic draw has the least.
+                for i in self.systematic_indices(taken) {
+                    poses.push(self.draw_or_inject(i, inject, free));
                 }
             }
         }
@@ -621,6 +631,55 @@ mod tests {
         }
         assert_eq!(f.set.x.iter().filter(|&&x| x >= 4.0).count(), 0);
         assert_abs_diff_eq!(f.ess(), 10.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn kld_resampling_is_systematic_at_the_count_it_picks() {
+        // 200 particles in one KLD bin with weights ∝ i + 1: KLD keeps its minimum of 50,
+        // and those 50 must be a systematic draw: each particle floor or ceil of 50·wᵢ
+        // copies, so at most one (every wᵢ < 1/50). A random 50 out of a larger draw
+        // repeats some particle with probability ≈ 1 − exp(−C(50, 2)·Σwᵢ²) ≈ 1 − e⁻⁸
+        // per seed (the birthday bound), so it fails some of these 20 seeds.
+        let n = 200;
+        let total: f64 = (1..=n).map(f64::from).sum();
+        for seed in 0..20 {
+            let mut f = ParticleFilter::new(
+                FilterConfig {
+                    particles: n as usize,
+                    ..Default::default()
+                },
+                seed,
+            );
+            let poses: Vec<Pose2> = (0..n)
+                .map(|i| Pose2::new(f64::from(i) * 1e-3, 0.0, 0.0))
+                .collect();
+            f.set_poses(&poses);
+            for (i, l) in f.set.log_weight.iter_mut().enumerate() {
+                *l = ((i + 1) as f64 / total).ln();
+            }
+            let plan = ResamplePlan {
+                count: ResampleCount::Kld(KldConfig {
+                    min_particles: 50,
+                    max_particles: 2000,
+                    ..Default::default()
+                }),
+                inject_fraction: 0.0,
+            };
+            assert_eq!(f.resample_with(&plan, None), 50);
+            for i in 0..n {
+                let copies = f
+                    .set
+                    .x
+                    .iter()
+                    .filter(|&&x| x == f64::from(i) * 1e-3)
+                    .count() as f64;
+                let expected = 50.0 * f64::from(i + 1) / total;
+                assert!(
+                    (copies - expected).abs() < 1.0,
+                    "seed {seed}, particle {i}: {copies} copies, expected {expected:.3}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -127,12 +127,14 @@ pub struct LocalizerConfig {
     /// Most scans that may wait for odometry; beyond it the oldest is processed with
     /// extrapolated odometry. By default 400 (10 s at 40 Hz).
     pub max_pending_scans: usize,
-    /// Adaptive particle count in tracking. By default on: KLD-sampling between 300 and
+    /// Adaptive particle count in tracking. By default on: KLD-sampling between 500 and
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
     /// `filter.particles`. In steady tracking the cloud fills a few bins and the count sits
-    /// at the floor (on the shared f1tenth bags 300 particles track within 0.02–0.035 m,
-    /// against 0.011–0.026 m for a fixed 1000, at about three times the speed); when it
-    /// spreads (injection, a bad odometry step) the count rises with the bins it fills.
+    /// at the floor; when it spreads (injection, a bad odometry step) the count rises with
+    /// the bins it fills. The floor is where accuracy stays near the fixed count's
+    /// (scripts/acceptance/kld.sh, the shared f1tenth bags, ten seeds, APE RMSE after the
+    /// first 5 s): against a fixed 1000, 500 particles track 6.5 % (Spielberg) and 2.9 %
+    /// (Levine) worse, 300 particles 15–20 %; 600 are within 4.2 % and 3.4 %.
     /// `None`: a fixed `filter.particles`.
     pub kld: Option<KldConfig>,
     /// Augmented-MCL random injection. By default on.
@@ -400,7 +402,7 @@ impl Default for LocalizerConfig {
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
             kld: Some(KldConfig {
-                min_particles: 300,
+                min_particles: 500,
                 max_particles: 2000,
                 ..KldConfig::default()
             }),
