@@ -142,7 +142,7 @@ global:                        # global localization (--global) and re-initialis
     sigma_xy_m: 0.1            # particles around each hypothesis: sigma in x and y, m
     sigma_yaw_deg: 2.0         # ... and in heading, degrees
   reset:                       # sensor resetting while tracking (needs search.enabled)
-    enabled: false             # off by default: a search stalls an update 0.2-1 s (the live node would drop scans)
+    enabled: true              # the search runs beside the filter (apply_after_s), so tracking and the live node go on meanwhile
     trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)
     drop_per_beam: 0.6         # ... or when its mean per-beam ln p drops this far below the recent average, nats
     field_drop_per_beam: 0.05  # ... or when the estimate's per-beam ln p on the likelihood field drops this far below its slow average
@@ -151,6 +151,7 @@ global:                        # global localization (--global) and re-initialis
     margin_per_beam: 0.1       # a hypothesis must beat the estimate by this many nats per used beam
     fraction: 0.5              # then global again: this share of global.particles seeded from the search joins the tracked cloud
     min_distance_m: 1.0        # hypotheses nearer the estimate (and within 0.3 rad) are its own place
+    apply_after_s: 0.25        # the search runs beside the filter; its answer is taken this long after the scan it searched, s (0: inside that update)
 
 health:
   explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m

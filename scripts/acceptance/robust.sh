@@ -1,10 +1,8 @@
 #!/usr/bin/env bash
 # Acceptance for issue 6: global localization, kidnap recovery and slip on the shared maps.
 # Usage: scripts/acceptance/robust.sh [RUNS] [OUT_DIR]   (not part of CI: long)
-# Kidnap runs with sensor resetting on (KIDNAP_CONFIG, default
-# scripts/acceptance/configs/reset.yaml): it is off in the defaults because its search
-# stalls an update (see ARCHITECTURE.md), and without it a kidnap onto a race track's
-# straight is not recovered within the 3 s asked. KIDNAP_CONFIG= (empty) runs the defaults.
+# Every experiment runs the defaults (sensor resetting on); KIDNAP_CONFIG=FILE gives the
+# kidnap runs a config.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 runs="${1:-50}"
@@ -17,7 +15,7 @@ maps=(../shared/data/maps/f1tenth_levine/levine.yaml
       ../shared/data/maps/racetrack_Spielberg/Spielberg_map.yaml
       ../shared/data/maps/racetrack_Monza/Monza_map.yaml
       ../shared/data/maps/racetrack_Silverstone/Silverstone_map.yaml)
-kidnap_config="${KIDNAP_CONFIG-scripts/acceptance/configs/reset.yaml}"
+kidnap_config="${KIDNAP_CONFIG:-}"
 for kind in global kidnap; do
   for map in "${maps[@]}"; do
     name=$(basename "$(dirname "$map")")

@@ -750,7 +750,7 @@ pub struct GlobalSection {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ResetSection {
-    /// Default false (needs `global.search.enabled`).
+    /// Default true (needs `global.search.enabled`).
     pub enabled: bool,
     /// Suspicious below this w_fast / w_slow. Default 0.6.
     pub trigger_ratio: f64,
@@ -771,6 +771,9 @@ pub struct ResetSection {
     pub fraction: f64,
     /// Hypotheses nearer the estimate are its own place, m. Default 1.
     pub min_distance_m: f64,
+    /// The search runs beside the filter; its answer is taken this long after the scan
+    /// it searched, s (0: inside that scan's update). Default 0.25.
+    pub apply_after_s: f64,
 }
 
 impl Default for ResetSection {
@@ -787,6 +790,7 @@ impl Default for ResetSection {
             margin_per_beam: c.margin_per_beam,
             fraction: c.fraction,
             min_distance_m: c.min_distance_m,
+            apply_after_s: c.apply_after_s,
         }
     }
 }
@@ -1177,6 +1181,7 @@ impl ConfigFile {
                     margin_per_beam: self.global.reset.margin_per_beam,
                     fraction: self.global.reset.fraction,
                     min_distance_m: self.global.reset.min_distance_m,
+                    apply_after_s: self.global.reset.apply_after_s,
                 }),
             },
             health: HealthConfig {

@@ -81,9 +81,11 @@ fn node_answers_a_cyclone_peer_like_sextant_localize() {
     let map = data.join("maps/racetrack_Spielberg/Spielberg_map.yaml");
     let tmp = tempfile::tempdir().unwrap();
     let config = tmp.path().join("node.yaml");
+    // Sensor resetting off, as the node always has it (sextant-ros's worker): the
+    // reference must run the same filter.
     std::fs::write(
         &config,
-        "filter:\n  particles: 300\nkld:\n  enabled: false\n",
+        "filter:\n  particles: 300\nkld:\n  enabled: false\nglobal:\n  reset:\n    enabled: false\n",
     )
     .unwrap();
     let sextant = env!("CARGO_BIN_EXE_sextant");

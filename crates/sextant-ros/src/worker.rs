@@ -560,9 +560,11 @@ impl<O: Outputs> Worker<O> {
     fn build(&mut self, mut config: sextant::LocalizerConfig) -> Result<(), String> {
         let grid = self.grid.as_ref().ok_or("no map")?;
         // The live node keeps nav2's uniform global start and no sensor resetting: the
-        // scan-matching search (`sextant::global_search`) runs inside one update and would
-        // stall the worker for 0.2-1 s (seconds in a debug build), dropping scans. Offline
-        // runs (`sextant localize --global`) use it.
+        // scan-matching search (`sextant::global_search`) takes 0.2-1 s (seconds in a
+        // debug build). The global start runs it inside one update; a sensor reset runs it
+        // beside the filter but waits for its answer `apply_after_s` (0.25 s) after the
+        // scan it searched, mostly before it is done on two cores. Either would stall the
+        // worker and drop scans. Offline runs (`sextant localize`) use both.
         config.global.search = None;
         config.global.reset = None;
         // ... and weighs its global phase with the likelihood field while the set is

@@ -33,6 +33,8 @@ const SEED: u64 = 11;
 fn config() -> LocalizerConfig {
     let mut c = LocalizerConfig::default();
     c.filter.particles = 300;
+    // The worker runs without sensor resetting (see its `build`): so does the reference.
+    c.global.reset = None;
     c
 }
 

@@ -265,10 +265,10 @@ pub struct GlobalConfig {
     pub search: Option<GlobalSearchConfig>,
     /// Sensor resetting while tracking: when the scan looks suspicious, search the map
     /// for poses that explain it clearly better than the estimate and go global from
-    /// there. By default **off**: a search stalls the update for 0.2–1 s, and the live
-    /// node (which must not lag its scans) drops scans meanwhile; until the search runs
-    /// beside the filter, it is for offline runs and the kidnap experiments
-    /// (`Some(SensorResetConfig::default())`, or `global.reset.enabled: true`).
+    /// there. By default on. The search runs beside the filter
+    /// ([`SensorResetConfig::apply_after_s`]), which tracks on meanwhile; its answer is
+    /// awaited 0.25 s later, which on two cores is mostly before it is done, so the live
+    /// node (`sextant-ros`) still turns it off. `None`: off.
     pub reset: Option<SensorResetConfig>,
 }
 
@@ -322,6 +322,14 @@ pub struct SensorResetConfig {
     /// Hypotheses nearer the estimate than this (and 0.3 rad) are the estimate's own
     /// place, metres. By default 1.
     pub min_distance_m: f64,
+    /// The search runs beside the filter, on its own threads, and its answer is taken at
+    /// the first scan stamped this long after the scan it searched, seconds (waiting
+    /// for it there if it is not done, so that the outcome depends on stamps only, not
+    /// on the machine). Its hypotheses are carried to that scan by the odometry in
+    /// between. Meanwhile the filter tracks on, and a `converged` health is reported as
+    /// `uncertain`. 0: the search runs inside the update that triggers it (which then
+    /// takes 0.2–1 s). By default 0.25.
+    pub apply_after_s: f64,
 }
 
 impl Default for SensorResetConfig {
@@ -335,6 +343,7 @@ impl Default for SensorResetConfig {
             margin_per_beam: 0.1,
             fraction: 0.5,
             min_distance_m: 1.0,
+            apply_after_s: 0.25,
         }
     }
 }
@@ -356,6 +365,7 @@ impl SensorResetConfig {
                 ok(self.fraction) && self.fraction <= 4.0,
             ),
             ("min_distance_m", ">= 0", ok(self.min_distance_m)),
+            ("apply_after_s", ">= 0", ok(self.apply_after_s)),
         ]
         .into_iter()
         .find(|c| !c.2)
@@ -382,7 +392,7 @@ impl Default for GlobalConfig {
             likelihood_field: Some(LikelihoodFieldParams::default()),
             ray_cast_below: 0,
             search: Some(GlobalSearchConfig::default()),
-            reset: None,
+            reset: Some(SensorResetConfig::default()),
         }
     }
 }
@@ -524,6 +534,31 @@ fn free_space_of<'a>(
     cell.get_or_init(|| FreeSpace::for_localization(grid))
 }
 
+/// A sensor-reset search running beside the filter ([`SensorResetConfig::apply_after_s`]).
+struct PendingReset {
+    /// The stamp of the scan it searches.
+    started: Stamp,
+    /// The raw odometry pose at that scan.
+    odom: Option<Pose2>,
+    /// The reported estimate at that scan.
+    estimate: Pose2,
+    /// The score a hypothesis elsewhere must beat.
+    bar: f64,
+    /// The hypotheses (map from base) with their scores.
+    answer: std::sync::mpsc::Receiver<Vec<(Pose2, f64)>>,
+}
+
+/// What sensor resetting did at one scan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ResetStep {
+    /// Nothing.
+    Idle,
+    /// A search is running (started now or earlier).
+    Searching,
+    /// A search contradicted the estimate: the filter went global.
+    Reset,
+}
+
 /// The localizer. See the module docs for the rules.
 pub struct Localizer {
     config: LocalizerConfig,
@@ -558,10 +593,15 @@ pub struct Localizer {
     outweighed_scans: usize,
     grid: OccupancyGrid,
     tracking_field: Option<LikelihoodField>,
-    global_field: Option<LikelihoodField>,
-    /// The global search and, when `global.likelihood_field` is off, the field it
-    /// searches; built on first use.
-    search: Option<(GlobalSearch, Option<LikelihoodField>)>,
+    global_field: Option<Arc<LikelihoodField>>,
+    /// The global search and the field it searches (the global field, or its own when
+    /// `global.likelihood_field` is off); built on first use.
+    search: Option<(Arc<GlobalSearch>, Arc<LikelihoodField>)>,
+    /// A sensor-reset search running beside the filter.
+    pending_reset: Option<PendingReset>,
+    /// The threads of those searches, built on first use (`None` also when that failed:
+    /// the search then runs inside the update).
+    search_pool: Option<Arc<rayon::ThreadPool>>,
     /// A global (re-)initialisation waits for a scan to seed from.
     seed_pending: bool,
     /// Odometry travel (metres, radians) since the last update while global; `None`: the
@@ -711,6 +751,8 @@ impl Localizer {
             tracking_field,
             global_field: None,
             search: None,
+            pending_reset: None,
+            search_pool: None,
             seed_pending: false,
             global_motion: None,
             global_weighs_field: false,
@@ -772,7 +814,9 @@ impl Localizer {
         {
             // Built once, on first use; parameters were validated with the config.
             self.global_field =
-                LikelihoodField::new(&self.grid, &Self::field_params(p, &self.config)).ok();
+                LikelihoodField::new(&self.grid, &Self::field_params(p, &self.config))
+                    .ok()
+                    .map(Arc::new);
         }
         let free = free_space_of(&self.free, &self.grid);
         self.filter.init_uniform(free, self.config.global.particles);
@@ -790,48 +834,47 @@ impl Localizer {
     fn ensure_search(&mut self) {
         if let (None, Some(config)) = (&self.search, self.config.global.search) {
             let free = free_space_of(&self.free, &self.grid);
-            let own = match &self.global_field {
-                Some(_) => None,
+            let field = match &self.global_field {
+                Some(f) => Some(Arc::clone(f)),
                 None => LikelihoodField::new(
                     &self.grid,
                     &Self::field_params(LikelihoodFieldParams::default(), &self.config),
                 )
-                .ok(),
+                .ok()
+                .map(Arc::new),
             };
-            if let Some(field) = self.global_field.as_ref().or(own.as_ref()) {
-                self.search = Some((GlobalSearch::new(field, free, config), own));
+            if let Some(field) = field {
+                self.search = Some((Arc::new(GlobalSearch::new(&field, free, config)), field));
             }
         }
     }
 
-    /// Sensor resetting ([`SensorResetConfig`]) after this scan's weighing and resampling.
-    /// Returns whether particles were added.
+    /// Sensor resetting ([`SensorResetConfig`]) after this scan's weighing and resampling:
+    /// takes a finished search's answer, or starts a search on a suspicious scan.
     fn sensor_reset(
         &mut self,
         stamp: Stamp,
         estimate: &Estimate,
         health: Health,
         mean_beam_ll: f64,
-    ) -> bool {
+    ) -> ResetStep {
         let (Some(rc), true) = (
             self.config.global.reset,
             self.config.global.search.is_some(),
         ) else {
-            return false;
+            return ResetStep::Idle;
         };
         let recent = self.recent_fit;
         if mean_beam_ll.is_finite() {
             self.recent_fit = Some(recent.map_or(mean_beam_ll, |r| r + 0.1 * (mean_beam_ll - r)));
         }
         if self.global_phase || !estimate.pose.is_finite() {
-            return false;
+            self.pending_reset = None;
+            return ResetStep::Idle;
         }
         self.ensure_search();
-        let Some((search, own)) = &self.search else {
-            return false;
-        };
-        let Some(field) = self.global_field.as_ref().or(own.as_ref()) else {
-            return false;
+        let Some((search, field)) = self.search.clone() else {
+            return ResetStep::Idle;
         };
         self.ranges_f32.clear();
         self.ranges_f32
@@ -850,6 +893,24 @@ impl Localizer {
             self.recent_field_fit =
                 Some(recent_own.map_or(own_per_beam, |r| r + 0.02 * (own_per_beam - r)));
         }
+        let odom_now = self.reference.and_then(|(_, o)| o).map(|o| o.pose);
+        if let Some(p) = &self.pending_reset {
+            if stamp.secs_since(p.started) < rc.apply_after_s {
+                return ResetStep::Searching;
+            }
+            let p = self.pending_reset.take().expect("checked above");
+            // A search that panicked found nothing.
+            let hyps = p.answer.recv().unwrap_or_default();
+            let carry = match (p.odom, odom_now) {
+                (Some(a), Some(b)) => {
+                    let d = a.between(b);
+                    let s = self.odom_scale();
+                    Pose2::new(d.x * s, d.y * s, d.theta)
+                }
+                _ => Pose2::IDENTITY,
+            };
+            return self.apply_reset(&rc, &hyps, p.estimate, p.bar, carry);
+        }
         let ratio = match (self.w_fast, self.w_slow) {
             (Some(f), Some(s)) if s > 0.0 => f / s,
             _ => 1.0,
@@ -862,7 +923,7 @@ impl Localizer {
             || field_dropped
             || health.state == HealthState::Lost)
         {
-            return false;
+            return ResetStep::Idle;
         }
         // A sharp change of the fit waits only `min_interval_s`; the slow signals (the
         // field drift, `lost`), which fire often on some data for other reasons, back off.
@@ -882,33 +943,85 @@ impl Localizer {
             let wait = (rc.min_interval_s * 2f64.powi(doublings as i32))
                 .min(rc.max_interval_s.max(rc.min_interval_s));
             if since < wait {
-                return false;
+                return ResetStep::Idle;
             }
         }
         self.last_reset_search = Some(stamp);
         self.counters.reset_searches += 1;
         let bar = own_score + rc.margin_per_beam * used as f64;
         let laser_from_base = self.config.base_from_laser.inverse();
-        let hyps: Vec<(Pose2, f64)> = search
-            .search(field, &self.angles, &self.ranges_f32)
-            .into_iter()
-            .map(|h| (h.map_from_laser.compose(laser_from_base), h.log_likelihood))
-            .collect();
+        let (angles, ranges) = (self.angles.clone(), self.ranges_f32.clone());
+        let job = move || -> Vec<(Pose2, f64)> {
+            search
+                .search(&field, &angles, &ranges)
+                .into_iter()
+                .map(|h| (h.map_from_laser.compose(laser_from_base), h.log_likelihood))
+                .collect()
+        };
+        let pool = (rc.apply_after_s > 0.0)
+            .then(|| self.search_pool())
+            .flatten();
+        let Some(pool) = pool else {
+            let hyps = job();
+            return self.apply_reset(&rc, &hyps, estimate.pose, bar, Pose2::IDENTITY);
+        };
+        let (tx, answer) = std::sync::mpsc::channel();
+        pool.spawn(move || {
+            // The localizer may have dropped the search (a re-initialisation): no one waits.
+            let _ = tx.send(job());
+        });
+        self.pending_reset = Some(PendingReset {
+            started: stamp,
+            odom: odom_now,
+            estimate: estimate.pose,
+            bar,
+            answer,
+        });
+        ResetStep::Searching
+    }
+
+    /// The threads of the sensor-reset searches (as many as rayon's global pool has).
+    fn search_pool(&mut self) -> Option<Arc<rayon::ThreadPool>> {
+        if self.search_pool.is_none() {
+            self.search_pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(rayon::current_num_threads())
+                .thread_name(|i| format!("sextant-search-{i}"))
+                .build()
+                .ok()
+                .map(Arc::new);
+        }
+        self.search_pool.clone()
+    }
+
+    /// A search's answer for the scan at which the estimate was `estimate`: when a
+    /// hypothesis elsewhere beats `bar`, goes global around all of them (each carried by
+    /// `carry`, the motion since that scan), the tracked cloud kept.
+    fn apply_reset(
+        &mut self,
+        rc: &SensorResetConfig,
+        hyps: &[(Pose2, f64)],
+        estimate: Pose2,
+        bar: f64,
+        carry: Pose2,
+    ) -> ResetStep {
         let contradicted = hyps.iter().any(|(p, ll)| {
             *ll > bar
-                && (p.translation().distance(estimate.pose.translation()) > rc.min_distance_m
-                    || angle_diff(p.theta, estimate.pose.theta).abs() > 0.3)
+                && (p.translation().distance(estimate.translation()) > rc.min_distance_m
+                    || angle_diff(p.theta, estimate.theta).abs() > 0.3)
         });
         if !contradicted {
             self.fruitless_searches += 1;
-            return false;
+            return ResetStep::Idle;
         }
         self.fruitless_searches = 0;
+        let Some((search, _)) = &self.search else {
+            return ResetStep::Idle;
+        };
         // Global again, seeded from this scan, the tracked cloud kept beside the new
         // particles: the next scans decide, with the global phase's softer weighing and
         // larger budget, and without declaring convergence on the first aliased fit.
         let c = *search.config();
-        let centres: Vec<Pose2> = hyps.iter().map(|h| h.0).collect();
+        let centres: Vec<Pose2> = hyps.iter().map(|h| h.0.compose(carry)).collect();
         let tracked = self.filter.particles().poses();
         let free = free_space_of(&self.free, &self.grid);
         let n = ((rc.fraction * self.config.global.particles as f64).round() as usize).max(1);
@@ -918,7 +1031,7 @@ impl Localizer {
         self.global_phase = true;
         self.reset_belief_state();
         self.counters.sensor_resets += 1;
-        true
+        ResetStep::Reset
     }
 
     /// Replaces the uniform global set by particles around the scan-matching hypotheses of
@@ -926,10 +1039,7 @@ impl Localizer {
     /// the uniform set when the search finds nothing.
     fn seed_from_scan(&mut self) {
         self.seed_pending = false;
-        let Some((search, own)) = &self.search else {
-            return;
-        };
-        let Some(field) = self.global_field.as_ref().or(own.as_ref()) else {
+        let Some((search, field)) = &self.search else {
             return;
         };
         self.ranges_f32.clear();
@@ -972,6 +1082,7 @@ impl Localizer {
     }
 
     fn reset_belief_state(&mut self) {
+        self.pending_reset = None;
         self.w_slow = None;
         self.w_fast = None;
         self.monitor.reset();
@@ -1246,7 +1357,7 @@ impl Localizer {
                 self.config.filter.squash
             });
             let field = if self.global_weighs_field {
-                self.global_field.as_ref()
+                self.global_field.as_deref()
             } else {
                 self.tracking_field.as_ref()
             };
@@ -1285,12 +1396,15 @@ impl Localizer {
             let (resampled, injected) = self.resample(report.ess, health);
             report.resampled = resampled;
             report.injected_fraction = injected;
-            if self.sensor_reset(scan.stamp, &estimate, health, fit.mean_beam_log_likelihood) {
-                // A clearly better explanation elsewhere: the estimate is not to be trusted.
-                if health.state == HealthState::Converged {
-                    health.state = HealthState::Uncertain;
-                    self.last_health = Some(health);
-                }
+            let reset =
+                self.sensor_reset(scan.stamp, &estimate, health, fit.mean_beam_log_likelihood);
+            // A search is checking the estimate, or found a clearly better explanation
+            // elsewhere: the estimate is not to be trusted.
+            if reset != ResetStep::Idle && health.state == HealthState::Converged {
+                health.state = HealthState::Uncertain;
+                self.last_health = Some(health);
+            }
+            if reset == ResetStep::Reset {
                 report.particles = self.filter.particles().len();
             }
             if self.global_phase && self.global_settled(&health) {

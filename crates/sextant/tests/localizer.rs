@@ -798,6 +798,11 @@ fn assert_reconverged_within_3s(after: &[(f64, f64, f64)], kidnap_s: f64) {
 
 /// The kidnap stream of `kidnap_is_detected_*`.
 fn run_kidnap(reset: bool) -> KidnapRun {
+    run_kidnap_with(reset.then(sextant::localizer::SensorResetConfig::default))
+}
+
+/// [`run_kidnap`] with the given sensor resetting.
+fn run_kidnap_with(reset: Option<sextant::localizer::SensorResetConfig>) -> KidnapRun {
     let (kidnap_s, jump_s) = (4.0, 6.0);
     let s = make_kidnap_stream(14.0, kidnap_s, jump_s, 5);
     let mut config = config(Pose2::IDENTITY);
@@ -806,7 +811,7 @@ fn run_kidnap(reset: bool) -> KidnapRun {
     config.motion = sextant::models::MotionModel::default();
     config.global.particles = 8000;
     config.global.kld.max_particles = 8000;
-    config.global.reset = reset.then(sextant::localizer::SensorResetConfig::default);
+    config.global.reset = reset;
     let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
@@ -868,6 +873,50 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
             .take_while(|r| r.stamp.as_secs_f64() - kidnap_s <= 1.0)
             .any(|r| r.health.state != sextant::health::HealthState::Converged),
         "the health leaves `converged` within 1 s"
+    );
+    assert_reconverged_within_3s(&after, kidnap_s);
+}
+
+#[test]
+fn a_search_beside_the_filter_answers_after_its_delay_whatever_the_threads() {
+    // The search runs on its own threads and its answer is taken at the first scan 0.25 s
+    // after the scan it searched: the run is the same with one thread or two, and the
+    // global phase starts no earlier than that.
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (results, after, kidnap_s, loc) =
+                run_kidnap_with(Some(sextant::localizer::SensorResetConfig {
+                    apply_after_s: 0.25,
+                    ..Default::default()
+                }));
+            let poses: Vec<(i64, f64, f64, f64)> = results
+                .iter()
+                .map(|r| {
+                    let p = r.estimate.pose;
+                    (r.stamp.0, p.x, p.y, p.theta)
+                })
+                .collect();
+            let first_global = results
+                .iter()
+                .find(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.global)
+                .map(|r| r.stamp.as_secs_f64() - kidnap_s);
+            let searched = loc.counters().reset_searches;
+            (poses, first_global, searched, after, kidnap_s)
+        })
+    };
+    let (one, first_global, searched, after, kidnap_s) = run(1);
+    let (two, ..) = run(2);
+    assert_eq!(one, two, "one thread and two give the same run");
+    assert!(searched >= 1);
+    let first_global = first_global.expect("the reset starts a global phase");
+    eprintln!("{searched} searches; global {first_global} s after the kidnap");
+    assert!(
+        (0.25..=1.25).contains(&first_global),
+        "global {first_global} s after the kidnap"
     );
     assert_reconverged_within_3s(&after, kidnap_s);
 }
