@@ -12,7 +12,7 @@ reps="${REPS:-5}"
 s=../shared/data/sim/spielberg_centerline_nominal
 map=../shared/data/maps/racetrack_Spielberg/Spielberg_map.yaml
 mkdir -p "$out"
-printf 'filter:\n  particles: 10\nkld:\n  enabled: false\nrecovery:\n  enabled: false\nglobal:\n  reinit_after_lost_s: null\n' > "$out/io_only.yaml"
+printf 'filter:\n  particles: 10\nkld:\n  enabled: false\nrecovery:\n  enabled: false\nglobal:\n  reinit_after_lost_s: null\n  reset:\n    enabled: false\n' > "$out/io_only.yaml"
 configs=("default" "$out/io_only.yaml" "$@")
 for ((r = 0; r < reps; r++)); do
   for c in "${configs[@]}"; do

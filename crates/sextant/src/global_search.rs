@@ -166,9 +166,16 @@ pub struct GlobalSearch {
     height: usize,
     /// The field's ln p max-pooled over the (s + 2)² window starting one cell before,
     /// quantised upwards to `lo + q · step` (a bound stays a bound; a byte a cell keeps
-    /// the coarse pass, which streams this grid once per beam and heading, in cache).
+    /// the coarse pass, which streams this grid once per beam and heading, in cache),
+    /// inside a border of `pad` cells of `off_map` on every side: the coarse pass looks
+    /// up a beam's endpoint without a bounds check whenever the beam is shorter than the
+    /// border (every used beam: the border is the field's max range).
     pooled: Vec<u8>,
     off_map: u8,
+    /// Border width, cells.
+    pad: usize,
+    /// Padded row length, cells.
+    padded_width: usize,
     /// ln p of quantum 0 and the quantum's size.
     lo: f32,
     step: f32,
@@ -242,7 +249,19 @@ impl GlobalSearch {
             });
         let step = ((hi - lo) / 255.0).max(f32::MIN_POSITIVE);
         let quantise = |v: f32| ((v - lo) / step).ceil().clamp(0.0, 255.0) as u8;
-        let pooled = pooled_f.iter().map(|&v| quantise(v)).collect();
+        let off_q = quantise(off);
+        let pad = (field.params().max_range_m / g.resolution_m())
+            .ceil()
+            .clamp(0.0, 1e5) as usize
+            + 2;
+        let padded_width = width + 2 * pad;
+        let mut pooled = vec![off_q; padded_width * (height + 2 * pad)];
+        for (row, src) in pooled_f.chunks_exact(width.max(1)).enumerate() {
+            let start = (row + pad) * padded_width + pad;
+            for (d, &v) in pooled[start..start + width].iter_mut().zip(src) {
+                *d = quantise(v);
+            }
+        }
         let mut blocks: Vec<(i32, i32)> = free
             .cell_indices()
             .iter()
@@ -258,7 +277,9 @@ impl GlobalSearch {
             width,
             height,
             pooled,
-            off_map: quantise(off),
+            off_map: off_q,
+            pad,
+            padded_width,
             lo,
             step,
             blocks,
@@ -284,8 +305,10 @@ impl GlobalSearch {
     /// (s + 2)² window starting one cell before (col, row), rounded up to the byte
     /// quantum. `None` off the grid.
     pub fn pooled_log_likelihood(&self, col: usize, row: usize) -> Option<f32> {
-        (col < self.width && row < self.height)
-            .then(|| self.lo + f32::from(self.pooled[row * self.width + col]) * self.step)
+        (col < self.width && row < self.height).then(|| {
+            let i = (row + self.pad) * self.padded_width + col + self.pad;
+            self.lo + f32::from(self.pooled[i]) * self.step
+        })
     }
 
     fn headings(&self) -> usize {
@@ -339,19 +362,36 @@ impl GlobalSearch {
     fn coarse(&self, beams: &[(f64, f64)]) -> Vec<Coarse> {
         let keep = self.config.candidates;
         let step = self.config.heading_step_rad;
+        // Each block's origin as an index into the padded grid, less the border's corner.
+        let pw = self.padded_width as i64;
+        let block_offsets: Vec<i64> = self
+            .blocks
+            .iter()
+            .map(|&(bc, br)| i64::from(br) * pw + i64::from(bc))
+            .collect();
         let per_heading: Vec<Vec<Coarse>> = (0..self.headings())
             .into_par_iter()
             .map(|j| {
                 let (s, c) = (j as f64 * step).sin_cos();
                 let mut acc = vec![0_u32; self.blocks.len()];
                 let (w, h) = (self.width as i64, self.height as i64);
+                let (pad, pw) = (self.pad as i64, self.padded_width as i64);
                 for &(lx, ly) in beams {
                     let dx = (c * lx - s * ly).floor() as i64;
                     let dy = (s * lx + c * ly).floor() as i64;
+                    if dx.abs() <= pad && dy.abs() <= pad {
+                        // Inside the border for every block: block origins are on the
+                        // grid, so origin + (dx, dy) is in the padded grid.
+                        let shift = (dy + pad) * pw + dx + pad;
+                        for (a, &o) in acc.iter_mut().zip(&block_offsets) {
+                            *a += u32::from(self.pooled[(o + shift) as usize]);
+                        }
+                        continue;
+                    }
                     for (a, &(bc, br)) in acc.iter_mut().zip(&self.blocks) {
                         let (x, y) = (bc as i64 + dx, br as i64 + dy);
                         *a += u32::from(if x >= 0 && y >= 0 && x < w && y < h {
-                            self.pooled[(y * w + x) as usize]
+                            self.pooled[((y + pad) * pw + x + pad) as usize]
                         } else {
                             self.off_map
                         });

@@ -833,16 +833,20 @@ impl Localizer {
     /// Builds the global search (and the field it needs) on first use.
     fn ensure_search(&mut self) {
         if let (None, Some(config)) = (&self.search, self.config.global.search) {
-            let free = free_space_of(&self.free, &self.grid);
-            let field = match &self.global_field {
-                Some(f) => Some(Arc::clone(f)),
-                None => LikelihoodField::new(
-                    &self.grid,
-                    &Self::field_params(LikelihoodFieldParams::default(), &self.config),
-                )
-                .ok()
-                .map(Arc::new),
-            };
+            // The free space and the field are two independent grid passes (0.2 s each
+            // on a 2000² map): built side by side.
+            let (free, field) = rayon::join(
+                || free_space_of(&self.free, &self.grid),
+                || match &self.global_field {
+                    Some(f) => Some(Arc::clone(f)),
+                    None => LikelihoodField::new(
+                        &self.grid,
+                        &Self::field_params(LikelihoodFieldParams::default(), &self.config),
+                    )
+                    .ok()
+                    .map(Arc::new),
+                },
+            );
             if let Some(field) = field {
                 self.search = Some((Arc::new(GlobalSearch::new(&field, free, config)), field));
             }
