@@ -8,7 +8,9 @@
 # scans; 0.1 -> 0.2 took csail to 0.049-0.051 m); a fixed 2000
 # particles (compute is small: a few hundred to a few thousand scans); no random injection
 # and no global re-initialisation (a heavy injected cluster made the reported pose jump
-# on intel).
+# on intel); no sensor resetting either: these logs' health is often `lost`, so its
+# searches ran all the time (the infinite corridor 510 ms per update, campus more than
+# 20 CPU-minutes) for a gain on 079 only (max error 0.31 -> 0.18 m, RMSE 0.0431 -> 0.0423).
 # The Freiburg logs (079, campus) report how far the wheels went but not which way: their
 # odometry never steps backwards while the robot backs up for metres (079 lost track at
 # scan 837 on ten reversed 0.1 m steps), so a tenth of the particles takes each short
@@ -41,3 +43,5 @@ recovery:
   enabled: false
 global:
   reinit_after_lost_s: null
+  reset:
+    enabled: false
