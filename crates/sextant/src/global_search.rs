@@ -169,7 +169,7 @@ pub struct GlobalSearch {
     /// the coarse pass, which streams this grid once per beam and heading, in cache),
     /// inside a border of `pad` cells of `off_map` on every side: the coarse pass looks
     /// up a beam's endpoint without a bounds check whenever the beam is shorter than the
-    /// border (every used beam: the border is the field's max range).
+    /// border (every used beam, unless the field's max range exceeds the grid's size).
     pooled: Vec<u8>,
     off_map: u8,
     /// Border width, cells.
@@ -250,9 +250,13 @@ impl GlobalSearch {
         let step = ((hi - lo) / 255.0).max(f32::MIN_POSITIVE);
         let quantise = |v: f32| ((v - lo) / step).ceil().clamp(0.0, 255.0) as u8;
         let off_q = quantise(off);
+        // The field's max range, but no wider than the grid: from a block origin on the
+        // grid, a longer beam's endpoint is off the grid whatever its direction, and
+        // the coarse pass looks those up with a bounds check (a 1 km max range must not
+        // make the border gigabytes).
         let pad = (field.params().max_range_m / g.resolution_m())
             .ceil()
-            .clamp(0.0, 1e5) as usize
+            .clamp(0.0, width.max(height) as f64) as usize
             + 2;
         let padded_width = width + 2 * pad;
         let mut pooled = vec![off_q; padded_width * (height + 2 * pad)];
@@ -575,6 +579,28 @@ mod tests {
                 assert!(w[0].log_likelihood >= w[1].log_likelihood);
             }
         }
+    }
+
+    #[test]
+    fn a_long_max_range_does_not_widen_the_border_past_the_grid() {
+        // 1 km would be a border of 20 000 cells (1.6 GB); it stops at the grid's size.
+        let grid = room();
+        let params = LikelihoodFieldParams {
+            max_range_m: 1000.0,
+            ..LikelihoodFieldParams::default()
+        };
+        let field = LikelihoodField::new(&grid, &params).unwrap();
+        let free = FreeSpace::enclosed(&grid);
+        let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
+        let border = 240 + 2;
+        let grid_bytes = (240 + 2 * border) * (160 + 2 * border);
+        // The block list is collected from one entry per free cell, then deduplicated.
+        let block_bytes = free.cell_indices().len() * std::mem::size_of::<(i32, i32)>();
+        assert!(search.heap_bytes() <= grid_bytes + block_bytes);
+        let truth = Pose2::new(3.0, 6.0, 0.7);
+        let (angles, ranges) = scan_at(&grid, truth, 121);
+        let best = search.search(&field, &angles, &ranges)[0].map_from_laser;
+        assert!(best.translation().distance(truth.translation()) < 0.1);
     }
 
     #[test]

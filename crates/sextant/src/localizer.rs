@@ -898,11 +898,10 @@ impl Localizer {
                 Some(recent_own.map_or(own_per_beam, |r| r + 0.02 * (own_per_beam - r)));
         }
         let odom_now = self.reference.and_then(|(_, o)| o).map(|o| o.pose);
-        if let Some(p) = &self.pending_reset {
-            if stamp.secs_since(p.started) < rc.apply_after_s {
-                return ResetStep::Searching;
-            }
-            let p = self.pending_reset.take().expect("checked above");
+        if let Some(p) = self
+            .pending_reset
+            .take_if(|p| stamp.secs_since(p.started) >= rc.apply_after_s)
+        {
             // A search that panicked found nothing.
             let hyps = p.answer.recv().unwrap_or_default();
             let carry = match (p.odom, odom_now) {
@@ -914,6 +913,9 @@ impl Localizer {
                 _ => Pose2::IDENTITY,
             };
             return self.apply_reset(&rc, &hyps, p.estimate, p.bar, carry);
+        }
+        if self.pending_reset.is_some() {
+            return ResetStep::Searching;
         }
         let ratio = match (self.w_fast, self.w_slow) {
             (Some(f), Some(s)) if s > 0.0 => f / s,
