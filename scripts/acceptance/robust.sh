@@ -2,7 +2,8 @@
 # Acceptance for issue 6: global localization, kidnap recovery and slip on the shared maps.
 # Usage: scripts/acceptance/robust.sh [RUNS] [OUT_DIR]   (not part of CI: long)
 # Every experiment runs the defaults (sensor resetting on); KIDNAP_CONFIG=FILE gives the
-# kidnap runs a config.
+# kidnap runs a config, SLIP_CONFIG=FILE the slip runs (configs/beams241.yaml: the slip
+# point holds with 241 beams, not with the default 61; see that file).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 runs="${1:-50}"
@@ -16,6 +17,7 @@ maps=(../shared/data/maps/f1tenth_levine/levine.yaml
       ../shared/data/maps/racetrack_Monza/Monza_map.yaml
       ../shared/data/maps/racetrack_Silverstone/Silverstone_map.yaml)
 kidnap_config="${KIDNAP_CONFIG:-}"
+slip_args=(); [ -n "${SLIP_CONFIG:-}" ] && slip_args=(--config "$SLIP_CONFIG")
 for kind in global kidnap; do
   for map in "${maps[@]}"; do
     name=$(basename "$(dirname "$map")")
@@ -27,5 +29,5 @@ for kind in global kidnap; do
 done
 for map in "${maps[2]}" "${maps[0]}"; do
   name=$(basename "$(dirname "$map")")
-  "$bin" experiment slip --map "$map" --runs 4 --json "$out/slip-$name.json" | tail -1
+  "$bin" experiment slip --map "$map" --runs 4 "${slip_args[@]}" --json "$out/slip-$name.json" | tail -1
 done

@@ -1264,6 +1264,31 @@ mod tests {
         assert_eq!(s.init_sigma, [0.1, 0.1, 0.05]);
     }
 
+    /// Every config of the acceptance scripts parses, and beams241.yaml changes only the
+    /// beam count, as its comment says.
+    #[test]
+    fn acceptance_configs_parse() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/acceptance/configs");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".yaml"))
+            .collect();
+        assert!(names.iter().any(|n| n == "beams241.yaml"), "{names:?}");
+        for name in &names {
+            let text = std::fs::read_to_string(dir.join(name)).unwrap();
+            let parsed =
+                ConfigFile::parse(&text).and_then(|c| c.settings().map_err(|e| e.to_string()));
+            assert!(parsed.is_ok(), "{name}: {:?}", parsed.err());
+        }
+        let text = std::fs::read_to_string(dir.join("beams241.yaml")).unwrap();
+        let s = ConfigFile::parse(&text).unwrap().settings().unwrap();
+        assert_eq!(s.localizer.filter.beams, 241);
+        let mut expected = LocalizerConfig::default();
+        expected.filter.beams = 241;
+        assert_eq!(s.localizer, expected);
+    }
+
     #[test]
     fn documented_motion_parameters_are_the_defaults() {
         let text = include_str!("../../../docs/config.yaml");
