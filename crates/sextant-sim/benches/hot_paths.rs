@@ -1,7 +1,9 @@
 //! Criterion benches of the filter's hot paths on a generated floor plan (30 × 20 m at
 //! 0.05 m, seed 7): batched ray casting in the filter pattern (4000 particles around one
 //! pose, σ 0.5 m / 0.4 rad, 61 beams over 270°) for each backend, and one full filter
-//! step (motion, casting, beam table, resampling). `cargo bench -p sextant-sim`.
+//! step (motion, casting, beam table, resampling), and the correlative global search of
+//! sensor resetting and global localization (one 61-beam scan over the whole plan).
+//! `cargo bench -p sextant-sim`.
 //!
 //! Speed is reported by these benches and by `sextant bench`, never by timed tests.
 
@@ -10,7 +12,10 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sextant::filter::{FilterConfig, ParticleFilter};
+use sextant::global_search::{GlobalSearch, GlobalSearchConfig};
+use sextant::map::FreeSpace;
 use sextant::models::beam::{BeamModelParams, BeamTable};
+use sextant::models::likelihood_field::{LikelihoodField, LikelihoodFieldParams};
 use sextant::models::motion::{MotionModel, OdomStep};
 use sextant::raycast::{Backend, ExactCaster, RayCast, RayCastConfig};
 use sextant::{OccupancyGrid, Pose2};
@@ -134,5 +139,33 @@ fn filter_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, raycast, filter_step);
+fn global_search(c: &mut Criterion) {
+    let grid = plan();
+    let field =
+        LikelihoodField::new(&grid, &LikelihoodFieldParams::default()).expect("the field builds");
+    let search = GlobalSearch::new(
+        &field,
+        &FreeSpace::for_localization(&grid),
+        GlobalSearchConfig::default(),
+    );
+    let exact = ExactCaster::new(&grid, RayCastConfig::default()).expect("builds");
+    let laser = centre_pose();
+    let angles = beam_angles();
+    let ranges: Vec<f32> = angles
+        .iter()
+        .map(|a| exact.cast(laser.translation(), laser.theta + a) as f32)
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool");
+    let mut group = c.benchmark_group("global_search_61_beams_1_thread");
+    group.sample_size(10);
+    group.bench_function("floorplan", |b| {
+        b.iter(|| pool.install(|| black_box(search.search(&field, &angles, &ranges))))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, raycast, filter_step, global_search);
 criterion_main!(benches);

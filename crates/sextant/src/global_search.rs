@@ -34,6 +34,15 @@
 //! beams); the fine level adds `candidates` × (s + 2)² × 3 × beams. Every list is ordered
 //! by (score descending, block, heading), a total order, and rayon collects in order, so
 //! the result is the same whatever the thread count.
+//!
+//! # Speed
+//! The same sums as above, computed faster: the pooled bytes are stored in s column-phase
+//! planes so that one beam's lookups for a row of blocks are one contiguous slice, added
+//! into u16 partial sums per L1-sized tile of blocks; each heading keeps only the pairs
+//! at or above its k-th best score (found by a histogram) instead of sorting; the fine
+//! level turns each rotated endpoint into one integer cell offset for the whole block.
+//! `coarse_and_refine_match_the_direct_sums` checks both levels against the sums written
+//! out; `cargo bench -p sextant-sim --bench hot_paths global_search` measures it.
 
 use crate::geom::Pose2;
 use crate::map::FreeSpace;
@@ -170,17 +179,45 @@ pub struct GlobalSearch {
     /// inside a border of `pad` cells of `off_map` on every side: the coarse pass looks
     /// up a beam's endpoint without a bounds check whenever the beam is shorter than the
     /// border (every used beam, unless the field's max range exceeds the grid's size).
+    ///
+    /// Split by column phase: plane p holds the padded columns p, p + s, p + 2s, … of
+    /// every padded row, `plane_width` bytes a row. Block origins are s cells apart, so
+    /// for one beam and heading the endpoints of a run of neighbouring blocks in a row
+    /// are neighbouring bytes of one plane, and the coarse pass adds them as one
+    /// contiguous slice (which the compiler vectorises) instead of gathering every s-th
+    /// byte. Same bytes, same sums: only the layout differs ([`Self::pooled_index`]).
     pooled: Vec<u8>,
     off_map: u8,
     /// Border width, cells.
     pad: usize,
-    /// Padded row length, cells.
-    padded_width: usize,
+    /// Bytes per row of one phase plane: ⌈padded_width / s⌉.
+    plane_width: usize,
+    /// Bytes per phase plane: plane_width × padded rows.
+    plane_len: usize,
     /// ln p of quantum 0 and the quantum's size.
     lo: f32,
     step: f32,
     /// Origins (col, row) of the blocks that hold a free-space cell, row-major order.
     blocks: Vec<(i32, i32)>,
+    /// The blocks as runs of horizontal neighbours (origins s apart in one row), none
+    /// longer than [`TILE_BLOCKS`].
+    runs: Vec<BlockRun>,
+    /// Consecutive runs of at most [`TILE_BLOCKS`] blocks together: the coarse pass adds
+    /// every beam into one tile's scores before the next, so that they stay in L1.
+    tiles: Vec<std::ops::Range<usize>>,
+}
+
+/// Blocks per tile of the coarse pass: 16 KiB of u32 scores.
+const TILE_BLOCKS: usize = 4096;
+
+/// Blocks `start .. start + len` of [`GlobalSearch::blocks`]: one row `row`, origins at
+/// columns (q0 + i) · s.
+#[derive(Debug, Clone, Copy)]
+struct BlockRun {
+    row: i32,
+    q0: i32,
+    start: u32,
+    len: u32,
 }
 
 /// A coarse (block, heading) pair with its score.
@@ -259,11 +296,13 @@ impl GlobalSearch {
             .clamp(0.0, width.max(height) as f64) as usize
             + 2;
         let padded_width = width + 2 * pad;
-        let mut pooled = vec![off_q; padded_width * (height + 2 * pad)];
+        let plane_width = padded_width.div_ceil(s);
+        let plane_len = plane_width * (height + 2 * pad);
+        let mut pooled = vec![off_q; plane_len * s];
         for (row, src) in pooled_f.chunks_exact(width.max(1)).enumerate() {
-            let start = (row + pad) * padded_width + pad;
-            for (d, &v) in pooled[start..start + width].iter_mut().zip(src) {
-                *d = quantise(v);
+            for (col, &v) in src.iter().enumerate() {
+                let (pc, pr) = (col + pad, row + pad);
+                pooled[(pc % s) * plane_len + pr * plane_width + pc / s] = quantise(v);
             }
         }
         let mut blocks: Vec<(i32, i32)> = free
@@ -276,6 +315,39 @@ impl GlobalSearch {
             .collect();
         blocks.sort_by_key(|&(c, r)| (r, c));
         blocks.dedup();
+        let mut runs: Vec<BlockRun> = Vec::new();
+        for (b, &(bc, br)) in blocks.iter().enumerate() {
+            let q = bc / s as i32;
+            match runs.last_mut() {
+                Some(r)
+                    if r.row == br
+                        && r.q0 + r.len as i32 == q
+                        && (r.len as usize) < TILE_BLOCKS =>
+                {
+                    r.len += 1
+                }
+                _ => runs.push(BlockRun {
+                    row: br,
+                    q0: q,
+                    start: b as u32,
+                    len: 1,
+                }),
+            }
+        }
+        let mut tiles: Vec<std::ops::Range<usize>> = Vec::new();
+        let mut in_tile = 0usize;
+        for (i, r) in runs.iter().enumerate() {
+            match tiles.last_mut() {
+                Some(t) if in_tile + r.len as usize <= TILE_BLOCKS => {
+                    t.end = i + 1;
+                    in_tile += r.len as usize;
+                }
+                _ => {
+                    tiles.push(i..i + 1);
+                    in_tile = r.len as usize;
+                }
+            }
+        }
         Self {
             config,
             width,
@@ -283,11 +355,20 @@ impl GlobalSearch {
             pooled,
             off_map: off_q,
             pad,
-            padded_width,
+            plane_width,
+            plane_len,
             lo,
             step,
             blocks,
+            runs,
+            tiles,
         }
+    }
+
+    /// Index in [`Self::pooled`] of padded cell (col, row).
+    fn pooled_index(&self, padded_col: usize, padded_row: usize) -> usize {
+        let s = self.config.block_cells.max(1);
+        (padded_col % s) * self.plane_len + padded_row * self.plane_width + padded_col / s
     }
 
     /// The parameters.
@@ -302,7 +383,10 @@ impl GlobalSearch {
 
     /// Heap bytes owned (the pooled grid and the block list).
     pub fn heap_bytes(&self) -> usize {
-        self.pooled.capacity() + self.blocks.capacity() * std::mem::size_of::<(i32, i32)>()
+        self.pooled.capacity()
+            + self.blocks.capacity() * std::mem::size_of::<(i32, i32)>()
+            + self.runs.capacity() * std::mem::size_of::<BlockRun>()
+            + self.tiles.capacity() * std::mem::size_of::<std::ops::Range<usize>>()
     }
 
     /// The coarse level's bound at a cell: the field's ln p max-pooled over the
@@ -310,7 +394,7 @@ impl GlobalSearch {
     /// quantum. `None` off the grid.
     pub fn pooled_log_likelihood(&self, col: usize, row: usize) -> Option<f32> {
         (col < self.width && row < self.height).then(|| {
-            let i = (row + self.pad) * self.padded_width + col + self.pad;
+            let i = self.pooled_index(col + self.pad, row + self.pad);
             self.lo + f32::from(self.pooled[i]) * self.step
         })
     }
@@ -366,51 +450,107 @@ impl GlobalSearch {
     fn coarse(&self, beams: &[(f64, f64)]) -> Vec<Coarse> {
         let keep = self.config.candidates;
         let step = self.config.heading_step_rad;
-        // Each block's origin as an index into the padded grid, less the border's corner.
-        let pw = self.padded_width as i64;
-        let block_offsets: Vec<i64> = self
-            .blocks
-            .iter()
-            .map(|&(bc, br)| i64::from(br) * pw + i64::from(bc))
-            .collect();
+        let s = self.config.block_cells.max(1) as i64;
         let per_heading: Vec<Vec<Coarse>> = (0..self.headings())
             .into_par_iter()
             .map(|j| {
-                let (s, c) = (j as f64 * step).sin_cos();
+                let (sn, cs) = (j as f64 * step).sin_cos();
                 let mut acc = vec![0_u32; self.blocks.len()];
                 let (w, h) = (self.width as i64, self.height as i64);
-                let (pad, pw) = (self.pad as i64, self.padded_width as i64);
-                for &(lx, ly) in beams {
-                    let dx = (c * lx - s * ly).floor() as i64;
-                    let dy = (s * lx + c * ly).floor() as i64;
-                    if dx.abs() <= pad && dy.abs() <= pad {
-                        // Inside the border for every block: block origins are on the
-                        // grid, so origin + (dx, dy) is in the padded grid.
-                        let shift = (dy + pad) * pw + dx + pad;
-                        for (a, &o) in acc.iter_mut().zip(&block_offsets) {
-                            *a += u32::from(self.pooled[(o + shift) as usize]);
+                let pad = self.pad as i64;
+                let shifts: Vec<(i64, i64)> = beams
+                    .iter()
+                    .map(|&(lx, ly)| {
+                        (
+                            (cs * lx - sn * ly).floor() as i64,
+                            (sn * lx + cs * ly).floor() as i64,
+                        )
+                    })
+                    .collect();
+                // Inside the border for every block: block origins are on the grid, so
+                // origin + (dx, dy) is in the padded grid. Padded column q·s + dx + pad
+                // lies in plane (dx + pad) mod s, at q + (dx + pad) div s; as (plane
+                // offset + row shift, q shift).
+                let inside: Vec<(usize, i64)> = shifts
+                    .iter()
+                    .filter(|(dx, dy)| dx.abs() <= pad && dy.abs() <= pad)
+                    .map(|&(dx, dy)| {
+                        let col = dx + pad;
+                        let plane = (col % s) as usize * self.plane_len;
+                        (plane + ((dy + pad) as usize) * self.plane_width, col / s)
+                    })
+                    .collect();
+                // A tile's sums of up to 257 bytes fit a u16, which halves the adds'
+                // width; they are added into `acc` per group of 257 beams.
+                let mut scratch = vec![0_u16; TILE_BLOCKS];
+                for tile in &self.tiles {
+                    let runs = &self.runs[tile.clone()];
+                    let first = runs[0].start as usize;
+                    let last = runs[runs.len() - 1];
+                    let n = last.start as usize + last.len as usize - first;
+                    for group in inside.chunks(usize::from(u16::MAX / 255)) {
+                        let sums = &mut scratch[..n];
+                        sums.fill(0);
+                        for &(offset, q_shift) in group {
+                            for run in runs {
+                                let from = offset
+                                    + run.row as usize * self.plane_width
+                                    + (i64::from(run.q0) + q_shift) as usize;
+                                let (start, len) = (run.start as usize - first, run.len as usize);
+                                for (a, &v) in sums[start..start + len]
+                                    .iter_mut()
+                                    .zip(&self.pooled[from..from + len])
+                                {
+                                    *a += u16::from(v);
+                                }
+                            }
                         }
-                        continue;
+                        for (a, &v) in acc[first..first + n].iter_mut().zip(sums.iter()) {
+                            *a += u32::from(v);
+                        }
                     }
+                }
+                for &(dx, dy) in shifts
+                    .iter()
+                    .filter(|(dx, dy)| dx.abs() > pad || dy.abs() > pad)
+                {
                     for (a, &(bc, br)) in acc.iter_mut().zip(&self.blocks) {
-                        let (x, y) = (bc as i64 + dx, br as i64 + dy);
+                        let (x, y) = (i64::from(bc) + dx, i64::from(br) + dy);
                         *a += u32::from(if x >= 0 && y >= 0 && x < w && y < h {
-                            self.pooled[((y + pad) * pw + x + pad) as usize]
+                            self.pooled[self.pooled_index((x + pad) as usize, (y + pad) as usize)]
                         } else {
                             self.off_map
                         });
                     }
                 }
-                let mut list: Vec<Coarse> = acc
+                // Only a score among this heading's `keep` best can be among the best
+                // of all headings. The lowest such score from a histogram (scores are at
+                // most 255 per beam), then every pair at or above it: a superset of the
+                // heading's best, of which the final `top` keeps the same pairs as from
+                // the exact per-heading lists, since it orders by a total order.
+                let mut hist = vec![0_u32; 255 * beams.len() + 1];
+                for &a in &acc {
+                    hist[a as usize] += 1;
+                }
+                let mut above = 0_usize;
+                let mut cut = 0_u32;
+                for (score, &count) in hist.iter().enumerate().rev() {
+                    above += count as usize;
+                    if above >= keep {
+                        cut = score as u32;
+                        break;
+                    }
+                }
+                let list: Vec<Coarse> = acc
                     .into_iter()
                     .enumerate()
+                    .filter(|&(_, score)| score >= cut)
                     .map(|(b, score)| Coarse {
                         score,
                         block: b as u32,
                         heading: j as u32,
                     })
                     .collect();
-                top(&mut list, keep);
                 list
             })
             .collect();
@@ -443,6 +583,39 @@ impl GlobalSearch {
                         .iter()
                         .map(|&(lx, ly)| (cs * lx - sn * ly, sn * lx + cs * ly))
                         .collect();
+                    // Cell centre (c + 0.5, r + 0.5) plus an endpoint lands in cell
+                    // (c + ⌊ex + 0.5⌋, r + ⌊ey + 0.5⌋): one integer offset per beam for
+                    // every position of the block. When the block's window keeps every
+                    // endpoint on the grid, the sums are plain lookups in beam order.
+                    let offsets: Vec<(i64, i64)> = rotated
+                        .iter()
+                        .map(|&(ex, ey)| ((ex + 0.5).floor() as i64, (ey + 0.5).floor() as i64))
+                        .collect();
+                    let (mut lo_x, mut hi_x, mut lo_y, mut hi_y) = (0, 0, 0, 0);
+                    for &(ox, oy) in &offsets {
+                        (lo_x, hi_x) = (lo_x.min(ox), hi_x.max(ox));
+                        (lo_y, hi_y) = (lo_y.min(oy), hi_y.max(oy));
+                    }
+                    let (c0, r0) = (i64::from(bc) - 1, i64::from(br) - 1);
+                    let (c1, r1) = (i64::from(bc + s), i64::from(br + s));
+                    if c0 + lo_x >= 0 && r0 + lo_y >= 0 && c1 + hi_x < w && r1 + hi_y < h {
+                        let linear: Vec<i64> =
+                            offsets.iter().map(|&(ox, oy)| oy * w + ox).collect();
+                        for cy in r0..=r1 {
+                            for cx in c0..=c1 {
+                                let base = cy * w + cx;
+                                let mut sum = 0.0_f64;
+                                for &o in &linear {
+                                    sum += f64::from(cells[(base + o) as usize]);
+                                }
+                                if sum > best.0 {
+                                    let (gx, gy) = (cx as f64 + 0.5, cy as f64 + 0.5);
+                                    best = (sum, gx, gy, crate::wrap_angle(phi));
+                                }
+                            }
+                        }
+                        continue;
+                    }
                     for dy in -1..=s {
                         for dx in -1..=s {
                             let gx = (bc + dx) as f64 + 0.5;
@@ -592,11 +765,18 @@ mod tests {
         let field = LikelihoodField::new(&grid, &params).unwrap();
         let free = FreeSpace::enclosed(&grid);
         let search = GlobalSearch::new(&field, &free, GlobalSearchConfig::default());
-        let border = 240 + 2;
-        let grid_bytes = (240 + 2 * border) * (160 + 2 * border);
-        // The block list is collected from one entry per free cell, then deduplicated.
-        let block_bytes = free.cell_indices().len() * std::mem::size_of::<(i32, i32)>();
-        assert!(search.heap_bytes() <= grid_bytes + block_bytes);
+        let border: usize = 240 + 2;
+        // Four phase planes of ⌈padded width / 4⌉ bytes a row.
+        let grid_bytes = (240 + 2 * border).div_ceil(4) * 4 * (160 + 2 * border);
+        // The block list is collected from one entry per free cell, then deduplicated;
+        // there are no more runs than blocks and no more tiles than runs, each list at
+        // most twice its length in capacity.
+        let free_cells = free.cell_indices().len();
+        let list_bytes = free_cells
+            * (std::mem::size_of::<(i32, i32)>()
+                + 2 * (std::mem::size_of::<BlockRun>()
+                    + std::mem::size_of::<std::ops::Range<usize>>()));
+        assert!(search.heap_bytes() <= grid_bytes + list_bytes);
         let truth = Pose2::new(3.0, 6.0, 0.7);
         let (angles, ranges) = scan_at(&grid, truth, 121);
         let best = search.search(&field, &angles, &ranges)[0].map_from_laser;
@@ -621,6 +801,103 @@ mod tests {
                     .distance(b.map_from_laser.translation());
                 let dt = crate::angle_diff(a.map_from_laser.theta, b.map_from_laser.theta).abs();
                 assert!(d > config.suppress_m - 1e-9 || dt > config.suppress_rad - 1e-9);
+            }
+        }
+    }
+
+    /// The coarse pass's phase planes, tiles and u16 sums, and the fine pass's integer
+    /// offsets, against the sums written out directly, for block sizes that exercise every
+    /// phase and (s = 1) several tiles, with endpoints inside and beyond the border.
+    #[test]
+    fn coarse_and_refine_match_the_direct_sums() {
+        for block_cells in [1, 3, 4, 5] {
+            let config = GlobalSearchConfig {
+                block_cells,
+                candidates: 300,
+                heading_step_rad: 6.0_f64.to_radians(),
+                ..GlobalSearchConfig::default()
+            };
+            let (_, field, search) = setup(config);
+            if block_cells == 1 {
+                assert!(search.tiles.len() > 1, "the room must span several tiles");
+            }
+            // Short beams (the fine level's unchecked path for blocks inside the room),
+            // then beams up to 1.5 × the border (the bounds-checked paths).
+            for reach in [40.0, 1.5 * search.pad as f64] {
+                let beams: Vec<(f64, f64)> = (0..37)
+                    .map(|k| {
+                        let a = k as f64 * 0.17;
+                        let r = 2.0 + (k as f64 * 7.3) % reach;
+                        (r * a.cos(), r * a.sin())
+                    })
+                    .collect();
+                let (w, h, pad) = (search.width as i64, search.height as i64, search.pad as i64);
+                let mut direct: Vec<Coarse> = Vec::new();
+                for j in 0..search.headings() {
+                    let (sn, cs) = (j as f64 * config.heading_step_rad).sin_cos();
+                    for (b, &(bc, br)) in search.blocks.iter().enumerate() {
+                        let mut score = 0_u32;
+                        for &(lx, ly) in &beams {
+                            let x = i64::from(bc) + (cs * lx - sn * ly).floor() as i64;
+                            let y = i64::from(br) + (sn * lx + cs * ly).floor() as i64;
+                            score += u32::from(if x >= 0 && y >= 0 && x < w && y < h {
+                                search.pooled
+                                    [search.pooled_index((x + pad) as usize, (y + pad) as usize)]
+                            } else {
+                                search.off_map
+                            });
+                        }
+                        direct.push(Coarse {
+                            score,
+                            block: b as u32,
+                            heading: j as u32,
+                        });
+                    }
+                }
+                top(&mut direct, config.candidates);
+                let coarse = search.coarse(&beams);
+                let key = |c: &Coarse| (c.score, c.block, c.heading);
+                assert_eq!(
+                    coarse.iter().map(key).collect::<Vec<_>>(),
+                    direct.iter().map(key).collect::<Vec<_>>(),
+                    "block_cells {block_cells}"
+                );
+                // The fine level, written out: every cell centre of the block and its margin.
+                let cells = field.cell_log_likelihoods();
+                let off = field.off_map_log_likelihood();
+                let step = config.heading_step_rad;
+                let s = block_cells as i32;
+                let refined = search.refine(&field, &coarse, &beams);
+                for (k, got) in coarse.iter().zip(&refined) {
+                    let (bc, br) = search.blocks[k.block as usize];
+                    let mut best = (f64::NEG_INFINITY, 0.0, 0.0, 0.0);
+                    for t in [-1.0, 0.0, 1.0] {
+                        let phi = k.heading as f64 * step + t * step / 3.0;
+                        let (sn, cs) = phi.sin_cos();
+                        for dy in -1..=s {
+                            for dx in -1..=s {
+                                let gx = (bc + dx) as f64 + 0.5;
+                                let gy = (br + dy) as f64 + 0.5;
+                                let mut sum = 0.0_f64;
+                                for &(lx, ly) in &beams {
+                                    let (ex, ey) = (cs * lx - sn * ly, sn * lx + cs * ly);
+                                    let (x, y) = (gx + ex, gy + ey);
+                                    sum += f64::from(
+                                        if x >= 0.0 && y >= 0.0 && x < w as f64 && y < h as f64 {
+                                            cells[y as usize * search.width + x as usize]
+                                        } else {
+                                            off
+                                        },
+                                    );
+                                }
+                                if sum > best.0 {
+                                    best = (sum, gx, gy, crate::wrap_angle(phi));
+                                }
+                            }
+                        }
+                    }
+                    assert_eq!(*got, best, "block_cells {block_cells}, candidate {k:?}");
+                }
             }
         }
     }
