@@ -7,10 +7,16 @@ filter:
   particles: 1000              # particles while tracking (the start count under kld)
   beams: 61                    # beams used per scan, selected evenly by index
   resample_ess_fraction: 0.5   # resample when the effective sample size < this x N
-  squash: 0.25                 # exponent on the scan likelihood (the seed's fourth root)
+  squash: 1.0                  # exponent on the scan likelihood (the seed's 0.25 lets a wrong odometry scale outrun the scan)
   beam_selection: even         # even (by index) | boxed (SynPF: evenly along a virtual rectangle)
   boxed_aspect_ratio: 3.0      # boxed: rectangle length / width (more beams down the track)
   boxed_forward_rad: 0.0       # boxed: the rectangle's long axis in the laser frame, rad
+  informative_beams:           # while tracking, beams added where the estimate's translation is least constrained
+    enabled: true
+    max_extra: 8               # most beams added per scan
+    candidates: 121            # candidate beams, evenly by index (plus the selected ones)
+    target: 4.0                # information wanted in the weakest direction, in beams square on a wall
+    delta_m: 0.1               # finite-difference step of the range gradients, m
 
 motion:
   model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven) | diff | omni (nav2) | speed_aware (TUM/SynPF)
@@ -91,7 +97,7 @@ odometry:
 
 kld:                           # adaptive particle count while tracking (starts from filter.particles)
   enabled: true
-  min_particles: 500
+  min_particles: 400           # steady tracking sits here
   max_particles: 2000
   epsilon: 0.05                # K-L divergence bound
   quantile_p: 0.99             # 1 - delta

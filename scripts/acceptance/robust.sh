@@ -2,8 +2,7 @@
 # Acceptance for issue 6: global localization, kidnap recovery and slip on the shared maps.
 # Usage: scripts/acceptance/robust.sh [RUNS] [OUT_DIR]   (not part of CI: long)
 # Every experiment runs the defaults (sensor resetting on); KIDNAP_CONFIG=FILE gives the
-# kidnap runs a config, SLIP_CONFIG=FILE the slip runs (configs/beams241.yaml: the slip
-# point holds with 241 beams, not with the default 61; see that file).
+# kidnap runs a config, SLIP_CONFIG=FILE the slip runs (e.g. configs/beams241.yaml).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 runs="${1:-50}"

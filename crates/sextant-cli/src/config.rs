@@ -9,7 +9,7 @@
 
 use serde::Deserialize;
 use sextant::Pose2;
-use sextant::beams::{BeamSelection, BoxedParams};
+use sextant::beams::{BeamSelection, BoxedParams, InformativeBeams};
 use sextant::cluster::BinSize;
 use sextant::filter::{FilterConfig, KldConfig};
 use sextant::global_search::GlobalSearchConfig;
@@ -70,7 +70,7 @@ pub struct FilterSection {
     pub beams: usize,
     /// Resample when ESS < this × N. Default 0.5.
     pub resample_ess_fraction: f64,
-    /// Exponent on the scan likelihood. Default 0.25.
+    /// Exponent on the scan likelihood. Default 1.
     pub squash: f64,
     /// Which beams: `even` (by index, default) or `boxed` (SynPF's virtual rectangle).
     pub beam_selection: BeamSelectionKind,
@@ -78,6 +78,38 @@ pub struct FilterSection {
     pub boxed_aspect_ratio: f64,
     /// `boxed`: the rectangle's long axis in the laser frame, rad. Default 0.
     pub boxed_forward_rad: f64,
+    /// Beams added where the estimate's translation is least constrained.
+    pub informative_beams: InformativeBeamsSection,
+}
+
+/// `filter.informative_beams:` (see `sextant::beams::add_informative`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InformativeBeamsSection {
+    /// Add them while tracking. Default true.
+    pub enabled: bool,
+    /// Most beams added per scan. Default 8.
+    pub max_extra: usize,
+    /// Candidate beams, evenly by index. Default 121.
+    pub candidates: usize,
+    /// Information wanted in the weakest direction, in beams square on a wall. Default 4.
+    pub target: f64,
+    /// Finite-difference step of the range gradients, m. Default 0.1.
+    pub delta_m: f64,
+}
+
+impl Default for InformativeBeamsSection {
+    fn default() -> Self {
+        let d = LocalizerConfig::default().informative_beams;
+        let c = d.unwrap_or_default();
+        Self {
+            enabled: d.is_some(),
+            max_extra: c.max_extra,
+            candidates: c.candidates,
+            target: c.target,
+            delta_m: c.delta_m,
+        }
+    }
 }
 
 /// Beam selection names.
@@ -92,7 +124,7 @@ pub enum BeamSelectionKind {
 
 impl Default for FilterSection {
     fn default() -> Self {
-        let f = FilterConfig::default();
+        let f = LocalizerConfig::default().filter;
         Self {
             particles: f.particles,
             beams: f.beams,
@@ -101,6 +133,7 @@ impl Default for FilterSection {
             beam_selection: BeamSelectionKind::Even,
             boxed_aspect_ratio: BoxedParams::default().aspect_ratio,
             boxed_forward_rad: BoxedParams::default().forward_rad,
+            informative_beams: InformativeBeamsSection::default(),
         }
     }
 }
@@ -1115,6 +1148,15 @@ impl ConfigFile {
                     forward_rad: self.filter.boxed_forward_rad,
                 }),
             },
+            informative_beams: {
+                let b = &self.filter.informative_beams;
+                b.enabled.then_some(InformativeBeams {
+                    max_extra: b.max_extra,
+                    candidates: b.candidates,
+                    target: b.target,
+                    delta_m: b.delta_m,
+                })
+            },
             sensor: match self.sensor_model.model {
                 SensorKind::Beam => SensorModel::Beam,
                 SensorKind::LikelihoodField => SensorModel::LikelihoodField(field),
@@ -1265,7 +1307,7 @@ mod tests {
     }
 
     /// Every config of the acceptance scripts parses, and beams241.yaml changes only the
-    /// beam count, as its comment says.
+    /// beam count and the squash, as its comment says.
     #[test]
     fn acceptance_configs_parse() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/acceptance/configs");
@@ -1286,6 +1328,7 @@ mod tests {
         assert_eq!(s.localizer.filter.beams, 241);
         let mut expected = LocalizerConfig::default();
         expected.filter.beams = 241;
+        expected.filter.squash = 0.25;
         assert_eq!(s.localizer, expected);
     }
 

@@ -37,6 +37,29 @@
 //!   beam and may return fewer than K.
 //! - A scan whose first angle or increment is not finite, or whose increment is 0, has no
 //!   usable beam angles, so it gets the even stride, which needs only indices.
+//!
+//! # Informative beams (added to either rule)
+//! In a straight corridor or down a race track's straight, the evenly chosen beams all
+//! look at walls parallel to the motion: they pin the cross-track position and the heading
+//! and say nothing about the along-track position. The along-track evidence is in a few
+//! beams (a door recess, a far wall, a kerb's end) that a stride of 61 mostly misses.
+//! Under an odometry scale error the cloud then follows the odometry's error while
+//! staying narrow and "converged" (issue 6's slip runs on Levine: 1.6 m APE at 61 beams,
+//! 0.05 m at 241). [`add_informative`] adds, from a denser candidate set, up to
+//! `max_extra` beams that constrain the translation direction the selection constrains
+//! least:
+//! - gᵢ = ∂r̂ᵢ/∂t, the sensitivity of beam i's expected range to a translation t of the
+//!   laser (finite differences of ray casts at the estimate, ±`delta_m` along and across
+//!   the heading, computed by the caller). A beam square on a wall has |g| = 1; grazing
+//!   beams and beams at an edge have more, but their readings are the least reliable, so
+//!   every beam's g is scaled down to |g| ≤ 1.
+//! - The information of the selection in translation J = Σ gᵢ gᵢᵀ (the Fisher matrix of
+//!   the range residuals up to the common 1/σ²; Censi 2007, "An accurate closed-form
+//!   estimate of ICP's covariance", uses the same form). λ, e: its smallest eigenvalue and
+//!   eigenvector.
+//! - If λ < `target`, candidates not yet selected are taken in order of (gᵢ·e)² (at most
+//!   1; ties by index) until λ plus their sum reaches `target`, or `max_extra` are added.
+//!   When the evenly chosen beams already see both directions, nothing is added.
 
 use crate::geom::wrap_angle;
 use crate::msg::LaserScan;
@@ -106,6 +129,113 @@ impl Default for BoxedParams {
             forward_rad: 0.0,
         }
     }
+}
+
+/// Parameters of [`add_informative`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InformativeBeams {
+    /// At most this many beams are added to a scan's selection. By default 8.
+    pub max_extra: usize,
+    /// Candidates: this many beams evenly by index (plus the selected ones). By default
+    /// 121.
+    pub candidates: usize,
+    /// Information wanted in the weakest direction, in beams square on a wall. By default
+    /// 4.
+    pub target: f64,
+    /// Step of the finite differences, metres. By default 0.1.
+    pub delta_m: f64,
+}
+
+impl Default for InformativeBeams {
+    fn default() -> Self {
+        Self {
+            max_extra: 8,
+            candidates: 121,
+            target: 4.0,
+            delta_m: 0.1,
+        }
+    }
+}
+
+impl InformativeBeams {
+    /// The first parameter out of range, as (name, rule).
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        if !(self.target.is_finite() && self.target >= 0.0) {
+            Some(("target", "must be finite and >= 0"))
+        } else if !(self.delta_m.is_finite() && self.delta_m > 0.0) {
+            Some(("delta_m", "must be finite and > 0"))
+        } else {
+            None
+        }
+    }
+}
+
+/// Adds to `selected` (sorted, distinct) the beams of `candidates` that best constrain
+/// the translation direction `selected` constrains least (see the module docs). Each
+/// candidate is (beam index, g = ∂r̂/∂t in any fixed 2-D frame); a candidate with a
+/// non-finite g is ignored. `selected` stays sorted and distinct; returns how many beams
+/// were added.
+pub fn add_informative(
+    selected: &mut Vec<usize>,
+    candidates: &[(usize, [f64; 2])],
+    params: &InformativeBeams,
+) -> usize {
+    if params.max_extra == 0 {
+        return 0;
+    }
+    let unit = |g: [f64; 2]| {
+        let n = g[0].hypot(g[1]);
+        if n > 1.0 { [g[0] / n, g[1] / n] } else { g }
+    };
+    let usable = |g: &[f64; 2]| g.iter().all(|v| v.is_finite());
+    let mut j = [0.0_f64; 3];
+    for (i, g) in candidates {
+        if selected.binary_search(i).is_ok() && usable(g) {
+            let g = unit(*g);
+            j[0] += g[0] * g[0];
+            j[1] += g[0] * g[1];
+            j[2] += g[1] * g[1];
+        }
+    }
+    // Smallest eigenpair of [[j0, j1], [j1, j2]].
+    let half_tr = 0.5 * (j[0] + j[2]);
+    let det = j[0] * j[2] - j[1] * j[1];
+    let lambda = half_tr - (half_tr * half_tr - det).max(0.0).sqrt();
+    if lambda >= params.target {
+        return 0;
+    }
+    let e = if j[1].abs() > 1e-12 {
+        let v = [lambda - j[2], j[1]];
+        let n = v[0].hypot(v[1]);
+        [v[0] / n, v[1] / n]
+    } else if j[0] <= j[2] {
+        [1.0, 0.0]
+    } else {
+        [0.0, 1.0]
+    };
+    let mut scored: Vec<(f64, usize)> = candidates
+        .iter()
+        .filter(|(i, g)| selected.binary_search(i).is_err() && usable(g))
+        .map(|&(i, g)| {
+            let g = unit(g);
+            ((g[0] * e[0] + g[1] * e[1]).powi(2), i)
+        })
+        .filter(|&(v, _)| v > 1e-3)
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut have = lambda;
+    let mut added = 0;
+    for (v, i) in scored {
+        if have >= params.target || added >= params.max_extra {
+            break;
+        }
+        if let Err(at) = selected.binary_search(&i) {
+            selected.insert(at, i);
+            have += v;
+            added += 1;
+        }
+    }
+    added
 }
 
 /// The rule that picks the beams of a scan.
@@ -254,6 +384,86 @@ impl Rectangle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Selected beams that see only the cross-track direction (y).
+    fn corridor() -> Vec<(usize, [f64; 2])> {
+        (0..10)
+            .map(|i| (i * 10, [0.0, if i % 2 == 0 { 1.0 } else { -1.0 }]))
+            .collect()
+    }
+
+    #[test]
+    fn informative_beams_fill_the_blind_direction_best_first() {
+        let mut candidates = corridor();
+        // Beam 35 looks at an edge (|g| 2, counted as 1), 71 mostly along x, 23 obliquely;
+        // 44 sees only y, which the selection already has.
+        candidates.extend([
+            (71, [0.9, 0.1]),
+            (23, [-0.5, 0.0]),
+            (35, [2.0, 0.0]),
+            (44, [0.0, 1.0]),
+        ]);
+        let mut selected: Vec<usize> = (0..10).map(|i| i * 10).collect();
+        let params = InformativeBeams {
+            target: 2.0,
+            ..InformativeBeams::default()
+        };
+        // λ = 0; 35 (1.0) → 1.0, 71 (0.81) → 1.81, 23 (0.25) → 2.06 ≥ 2: stop.
+        assert_eq!(add_informative(&mut selected, &candidates, &params), 3);
+        let mut want: Vec<usize> = (0..10).map(|i| i * 10).collect();
+        want.extend([23, 35, 71]);
+        want.sort_unstable();
+        assert_eq!(selected, want);
+    }
+
+    #[test]
+    fn informative_beams_respect_the_cap_and_skip_bad_gradients() {
+        let mut candidates = corridor();
+        candidates.extend([(71, [0.9, 0.1]), (35, [f64::NAN, 1.0]), (23, [-0.5, 0.0])]);
+        let mut selected: Vec<usize> = (0..10).map(|i| i * 10).collect();
+        let params = InformativeBeams {
+            max_extra: 1,
+            ..InformativeBeams::default()
+        };
+        assert_eq!(add_informative(&mut selected, &candidates, &params), 1);
+        assert!(selected.contains(&71) && !selected.contains(&35));
+        let none = InformativeBeams {
+            max_extra: 0,
+            ..InformativeBeams::default()
+        };
+        assert_eq!(add_informative(&mut selected, &candidates, &none), 0);
+    }
+
+    #[test]
+    fn informative_beams_add_nothing_when_both_directions_are_seen() {
+        // Four beams square on walls along x and four along y: λ = 4 = the target.
+        let candidates: Vec<(usize, [f64; 2])> = (0..8)
+            .map(|i| (i, if i < 4 { [1.0, 0.0] } else { [0.0, -1.0] }))
+            .chain([(8, [1.0, 0.0])])
+            .collect();
+        let mut selected: Vec<usize> = (0..8).collect();
+        assert_eq!(
+            add_informative(&mut selected, &candidates, &InformativeBeams::default()),
+            0
+        );
+        assert_eq!(selected, (0..8).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn informative_beams_find_an_oblique_blind_direction() {
+        // The selection sees only u = (cos 30°, sin 30°): the blind direction is ⊥ u.
+        let (s, c) = 30f64.to_radians().sin_cos();
+        let mut candidates: Vec<(usize, [f64; 2])> = (0..6).map(|i| (i, [c, s])).collect();
+        candidates.extend([(10, [c, s]), (11, [-s * 0.7, c * 0.7]), (12, [1.0, 0.0])]);
+        let mut selected: Vec<usize> = (0..6).collect();
+        let params = InformativeBeams {
+            max_extra: 1,
+            ..InformativeBeams::default()
+        };
+        assert_eq!(add_informative(&mut selected, &candidates, &params), 1);
+        // (g·e)²: 0.49 for 11, sin² 30° = 0.25 for 12, 0 for 10.
+        assert_eq!(selected, vec![0, 1, 2, 3, 4, 5, 11]);
+    }
     use approx::assert_abs_diff_eq;
 
     fn check_even(n: usize, k: usize, expected: &[usize]) {

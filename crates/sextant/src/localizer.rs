@@ -21,7 +21,10 @@
 //!   stamp order (as long as odometry does not lag by more than `max_pending_scans`).
 //!
 //! # One sensor update per scan
-//! `beams` beams are selected evenly over the scan by index; each is classified:
+//! `beams` beams are selected evenly over the scan by index (or by `beam_selection`);
+//! while tracking, [`LocalizerConfig::informative_beams`] adds up to a few where the
+//! predicted estimate's translation is least constrained ([`crate::beams`]). Each is
+//! classified:
 //! NaN → rejected (`nan`); −inf, negative or below `range_min` → rejected (`below_min`);
 //! +inf or ≥ `range_max` → a no-return, **kept** and mapped to z_max (`no_return`);
 //! finite ranges beyond the model's max range are kept and clamp to z_max. A scan with no
@@ -35,7 +38,7 @@
 //! `Localizer` is `Send`; share it as [`SharedLocalizer`] (`Arc<Mutex<_>>`): every call
 //! takes `&mut self`, so the lock makes concurrent feeding safe by construction.
 
-use crate::beams::{BeamSelection, ScanGeometry};
+use crate::beams::{BeamSelection, InformativeBeams, ScanGeometry};
 use crate::cluster::BinSize;
 use crate::filter::{
     Estimate, FilterConfig, KldConfig, ParticleFilter, ResampleCount, ResamplePlan, WeighStats,
@@ -147,6 +150,13 @@ pub struct LocalizerConfig {
     pub health: HealthConfig,
     /// Which beams a scan contributes. By default even stride.
     pub beam_selection: BeamSelection,
+    /// While tracking, beams added to `beam_selection`'s where the estimate's translation
+    /// is least constrained ([`crate::beams::add_informative`]; gradients by ray casts
+    /// from the predicted estimate). By default on ([`InformativeBeams::default`]): with
+    /// the default squash of 1 it is what holds issue 6's slip bar on the 61 beams (see
+    /// [`FilterConfig`]'s squash in [`LocalizerConfig::default`]). `None`: the selection
+    /// alone.
+    pub informative_beams: Option<InformativeBeams>,
     /// The sensor model used in tracking. By default the seed's beam model.
     pub sensor: SensorModel,
     /// Online calibration of the odometry's scale ([`crate::odom_scale`]). By default on
@@ -400,7 +410,14 @@ impl Default for GlobalConfig {
 impl Default for LocalizerConfig {
     fn default() -> Self {
         Self {
-            filter: FilterConfig::default(),
+            // Squash 1 (no squash): the scan weighs as its beams' product. With the
+            // seed's 0.25 a 0.8× odometry outruns the scan on straights (issue 6's slip
+            // runs: Spielberg seed 3, 3.2 m APE at 0.25, 0.019 m at 1 with informative
+            // beams; nominal sim bags unchanged within 0.003 m).
+            filter: FilterConfig {
+                squash: 1.0,
+                ..FilterConfig::default()
+            },
             motion: MotionModel::OdomDelta(OdomDeltaParams::default()),
             beam: BeamModelParams::seed_report(),
             sigma_hit_m: Some(0.1),
@@ -411,8 +428,11 @@ impl Default for LocalizerConfig {
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
+            // 400: steady tracking sits at the minimum, and casting is most of the
+            // update; 500 left `localize` at 9.7-10.0x real time on the Spielberg sim bag
+            // once informative beams were on, 400 gives 10.9x at the same accuracy.
             kld: Some(KldConfig {
-                min_particles: 500,
+                min_particles: 400,
                 max_particles: 2000,
                 ..KldConfig::default()
             }),
@@ -421,6 +441,7 @@ impl Default for LocalizerConfig {
             global: GlobalConfig::default(),
             health: HealthConfig::default(),
             beam_selection: BeamSelection::default(),
+            informative_beams: Some(InformativeBeams::default()),
             sensor: SensorModel::default(),
             odom_scale: Some(OdomScaleConfig::default()),
         }
@@ -456,6 +477,8 @@ pub struct EventCounters {
     /// Sensor resets: particles added where the scan-matching search explained a scan
     /// clearly better than the estimate.
     pub sensor_resets: u64,
+    /// Beams [`LocalizerConfig::informative_beams`] added, summed over the scans.
+    pub informative_beams: u64,
 }
 
 /// Beams of one scan that were not used, by reason, and no-returns that were.
@@ -716,6 +739,12 @@ impl Localizer {
                 field: "beam_selection",
                 reason: e.to_string(),
             })?;
+        if let Some((field, rule)) = config.informative_beams.and_then(|b| b.invalid()) {
+            return Err(LocalizerError::Config {
+                field: "informative_beams",
+                reason: format!("{field} {rule}"),
+            });
+        }
         let tracking_field = match config.sensor {
             SensorModel::Beam => None,
             SensorModel::LikelihoodField(p) => {
@@ -1413,7 +1442,9 @@ impl Localizer {
             if reset == ResetStep::Reset {
                 report.particles = self.filter.particles().len();
             }
-            if self.global_phase && self.global_settled(&health) {
+            // `health` describes the cloud before a reset of this scan: the set the reset
+            // made has not been weighed yet, and must not end its own global phase.
+            if self.global_phase && reset != ResetStep::Reset && self.global_settled(&health) {
                 self.global_phase = false;
             }
             report.reinitialized = self.check_lost(scan.stamp, health);
@@ -1658,6 +1689,64 @@ impl Localizer {
         }
     }
 
+    /// [`crate::beams::add_informative`] at the predicted estimate: candidates are
+    /// `params.candidates` beams evenly by index and the selected ones, those with a
+    /// reading in [range_min, range_max); each one's ∂r̂/∂t by central differences of
+    /// casts from the laser pose shifted ±`delta_m` along and across its heading (four
+    /// poses in one batch).
+    fn add_informative_beams(
+        &mut self,
+        scan: &LaserScan,
+        selected: &mut Vec<usize>,
+        params: &InformativeBeams,
+        range_min: f64,
+        range_max: f64,
+    ) {
+        let Some(estimate) = self.filter.estimate() else {
+            return;
+        };
+        let laser = estimate.pose.compose(self.config.base_from_laser);
+        if params.max_extra == 0 || !laser.is_finite() {
+            return;
+        }
+        let mut candidates = crate::beams::even_stride(scan.ranges_m.len(), params.candidates);
+        candidates.extend_from_slice(selected);
+        candidates.sort_unstable();
+        candidates.dedup();
+        candidates.retain(|&i| {
+            let r = scan.ranges_m[i] as f64;
+            r >= range_min && r < range_max && scan.beam_angle_rad(i).is_finite()
+        });
+        if candidates.is_empty() {
+            return;
+        }
+        let angles: Vec<f64> = candidates.iter().map(|&i| scan.beam_angle_rad(i)).collect();
+        let d = params.delta_m;
+        let (s, c) = laser.theta.sin_cos();
+        let shifted = |dx: f64, dy: f64| Pose2::new(laser.x + dx, laser.y + dy, laser.theta);
+        let poses = [
+            shifted(d * c, d * s),
+            shifted(-d * c, -d * s),
+            shifted(-d * s, d * c),
+            shifted(d * s, -d * c),
+        ];
+        let k = angles.len();
+        let mut ranges = vec![0f32; 4 * k];
+        self.caster.cast_batch(&poses, &angles, &mut ranges);
+        let gradients: Vec<(usize, [f64; 2])> = candidates
+            .iter()
+            .enumerate()
+            .map(|(m, &i)| {
+                let slope = |a: usize, b: usize| {
+                    (f64::from(ranges[a * k + m]) - f64::from(ranges[b * k + m])) / (2.0 * d)
+                };
+                (i, [slope(0, 1), slope(2, 3)])
+            })
+            .collect();
+        let added = crate::beams::add_informative(selected, &gradients, params);
+        self.counters.informative_beams += added as u64;
+    }
+
     /// Fills `self.angles` / `self.measured` with the usable selected beams.
     fn select_beams(&mut self, scan: &LaserScan) -> BeamCounts {
         self.angles.clear();
@@ -1684,7 +1773,11 @@ impl Localizer {
             0.0
         };
         let geometry = ScanGeometry::of(scan);
-        for i in self.config.beam_selection.select(&geometry, k) {
+        let mut selected = self.config.beam_selection.select(&geometry, k);
+        if let (Some(params), false) = (self.config.informative_beams, self.global_phase) {
+            self.add_informative_beams(scan, &mut selected, &params, range_min, range_max);
+        }
+        for i in selected {
             let r = scan.ranges_m[i] as f64;
             let z = if r.is_nan() {
                 counts.nan += 1;

@@ -798,11 +798,17 @@ fn assert_reconverged_within_3s(after: &[(f64, f64, f64)], kidnap_s: f64) {
 
 /// The kidnap stream of `kidnap_is_detected_*`.
 fn run_kidnap(reset: bool) -> KidnapRun {
-    run_kidnap_with(reset.then(sextant::localizer::SensorResetConfig::default))
+    run_kidnap_with(
+        reset.then(sextant::localizer::SensorResetConfig::default),
+        |_| {},
+    )
 }
 
-/// [`run_kidnap`] with the given sensor resetting.
-fn run_kidnap_with(reset: Option<sextant::localizer::SensorResetConfig>) -> KidnapRun {
+/// [`run_kidnap`] with the given sensor resetting, and `tweak` applied to the config last.
+fn run_kidnap_with(
+    reset: Option<sextant::localizer::SensorResetConfig>,
+    tweak: impl Fn(&mut LocalizerConfig),
+) -> KidnapRun {
     let (kidnap_s, jump_s) = (4.0, 6.0);
     let s = make_kidnap_stream(14.0, kidnap_s, jump_s, 5);
     let mut config = config(Pose2::IDENTITY);
@@ -812,6 +818,7 @@ fn run_kidnap_with(reset: Option<sextant::localizer::SensorResetConfig>) -> Kidn
     config.global.particles = 8000;
     config.global.kld.max_particles = 8000;
     config.global.reset = reset;
+    tweak(&mut config);
     let mut loc = Localizer::new(&world_map(), config, 12).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
@@ -856,6 +863,31 @@ fn kidnap_is_detected_and_recovered_by_augmented_mcl() {
     assert_reconverged_within_3s(&after, kidnap_s);
 }
 
+/// The scan after a reset weighs the reset's set in the global phase: the health of the
+/// reset's own scan describes the cloud before the reset (narrow, one cluster) and must
+/// not end the phase it starts. A search inside the update resets on the triggering
+/// scan, which still explains 72 % of its beams (smoothed); with the phase's exit bar at
+/// 70 % that stale health passes the exit rule (on Monza the default 75 % was passed so,
+/// and the set then converged 2 m off along the straight).
+#[test]
+fn a_reset_does_not_end_its_own_global_phase() {
+    let reset = sextant::localizer::SensorResetConfig {
+        apply_after_s: 0.0,
+        ..Default::default()
+    };
+    let (results, after, kidnap_s, _) =
+        run_kidnap_with(Some(reset), |c| c.health.fraction_high = 0.7);
+    let reset_scan = results
+        .iter()
+        .position(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.particles > 2000)
+        .expect("the reset grows the set past the tracking maximum");
+    assert!(
+        results[reset_scan + 1].report.global,
+        "the global phase ended on the reset's own scan"
+    );
+    assert_reconverged_within_3s(&after, kidnap_s);
+}
+
 #[test]
 fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
     let (results, after, kidnap_s, loc) = run_kidnap(true);
@@ -866,6 +898,7 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
         .find(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.global)
         .expect("the reset starts a global phase");
     assert!(first_global.stamp.as_secs_f64() - kidnap_s <= 1.0);
+
     assert!(
         results
             .iter()
@@ -888,11 +921,13 @@ fn a_search_beside_the_filter_answers_after_its_delay_whatever_the_threads() {
             .build()
             .unwrap();
         pool.install(|| {
-            let (results, after, kidnap_s, loc) =
-                run_kidnap_with(Some(sextant::localizer::SensorResetConfig {
+            let (results, after, kidnap_s, loc) = run_kidnap_with(
+                Some(sextant::localizer::SensorResetConfig {
                     apply_after_s: 0.25,
                     ..Default::default()
-                }));
+                }),
+                |_| {},
+            );
             let poses: Vec<(i64, f64, f64, f64)> = results
                 .iter()
                 .map(|r| {
@@ -946,4 +981,112 @@ fn kld_shrinks_the_set_in_tracking() {
         errs.iter().skip(40).all(|e| e.1 < 0.1),
         "KLD tracking stays accurate"
     );
+}
+
+/// A 40 m × 3 m corridor at 0.05 m, closed at both ends, with 0.5 m × 0.5 m door recesses
+/// in its upper wall every 9 m: along the corridor only the recesses and the end walls
+/// (beyond the 30 m range most of the way) say where the robot is.
+fn corridor_map() -> OccupancyGrid {
+    let g = GridGeometry::new(800, 80, 0.05, Pose2::IDENTITY).unwrap();
+    OccupancyGrid::from_fn(g, |c| {
+        let (x, y) = (c.col as f64 * 0.05, c.row as f64 * 0.05);
+        let recess = (0..4).any(|k| {
+            let x0 = 5.0 + 9.0 * k as f64;
+            x >= x0 && x < x0 + 0.5
+        });
+        let top = if recess { 3.7 } else { 3.2 };
+        if !(0.2..=39.8).contains(&x) || y < 0.2 || y >= top {
+            CellState::Occupied
+        } else {
+            CellState::Free
+        }
+    })
+}
+
+/// Driving down [`corridor_map`] at 2 m/s (y = 1.7 m) for 15 s from x = 4 m, odometry
+/// reporting `odom_scale` × the motion; 1081 beams over 270°, 30 m range, 1 cm noise.
+fn corridor_stream(odom_scale: f64, seed: u64) -> Stream {
+    let map = corridor_map();
+    let caster = ExactCaster::new(
+        &map,
+        RayCastConfig {
+            max_range_m: 30.0,
+            unknown_blocks: false,
+        },
+    )
+    .unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let range_noise = Normal::new(0.0, 0.01).unwrap();
+    let truth_at = |t: f64| Pose2::new(4.0 + 2.0 * t, 1.7, 0.0);
+    let odometry = (0..=750)
+        .map(|k| {
+            let t = k as f64 * 0.02;
+            Odometry {
+                stamp: Stamp::from_secs_f64(t),
+                pose: Pose2::new(odom_scale * 2.0 * t, 0.0, 0.0),
+                speed_mps: odom_scale * 2.0,
+                yaw_rate_rps: 0.0,
+            }
+        })
+        .collect();
+    let (angle_min, inc) = (-0.75 * PI, 1.5 * PI / 1080.0);
+    let (mut scans, mut truth) = (Vec::new(), Vec::new());
+    for k in 1..=600 {
+        let t = k as f64 * 0.025;
+        let pose = truth_at(t);
+        let ranges_m = (0..1081)
+            .map(|i| {
+                let r = caster.cast(pose.translation(), pose.theta + angle_min + i as f64 * inc);
+                if r >= 30.0 {
+                    30.0
+                } else {
+                    (r + range_noise.sample(&mut rng)).max(0.0) as f32
+                }
+            })
+            .collect();
+        scans.push(LaserScan {
+            stamp: Stamp::from_secs_f64(t),
+            angle_min_rad: angle_min,
+            angle_increment_rad: inc,
+            range_min_m: 0.05,
+            range_max_m: 30.0,
+            ranges_m,
+        });
+        truth.push((Stamp::from_secs_f64(t), pose));
+    }
+    Stream {
+        odometry,
+        scans,
+        truth,
+    }
+}
+
+/// Issue 6's slip case in miniature: with a 0.8× odometry the 61 evenly spaced beams
+/// (which see the recesses only now and then) let the cloud fall behind; the informative
+/// beams find the recesses and the end wall and hold it.
+#[test]
+fn informative_beams_hold_a_corridor_against_a_wrong_odometry_scale() {
+    let s = corridor_stream(0.8, 3);
+    let run = |informative: bool| {
+        let config = LocalizerConfig {
+            informative_beams: if informative {
+                LocalizerConfig::default().informative_beams
+            } else {
+                None
+            },
+            ..LocalizerConfig::default()
+        };
+        let mut loc = Localizer::new(&corridor_map(), config, 5).unwrap();
+        loc.initialize(Pose2::new(4.0, 1.7, 0.0), [0.05, 0.05, 0.02], Stamp(0));
+        let errs = errors(&run_sequential(&mut loc, &s), &s);
+        let rmse = (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt();
+        (rmse, loc.counters().informative_beams)
+    };
+    let (with, added) = run(true);
+    let (without, none) = run(false);
+    eprintln!("APE RMSE with informative beams {with} m ({added} added), without {without} m");
+    assert_eq!(none, 0);
+    assert!(added > 0);
+    assert!(with < 0.10, "with informative beams: {with} m");
+    assert!(without > 2.0 * with, "without {without} m, with {with} m");
 }
