@@ -53,6 +53,42 @@ fn truth_at(t: f64) -> (Pose2, f64, f64) {
     (Pose2::new(x, y, dy.atan2(dx)), speed, yaw_rate)
 }
 
+/// A scan at time `t` from `laser` (map frame): `beams` beams evenly over 270°, each the
+/// exact range plus `noise`, a no-return (30 m, the scan's max) from `hit_max_m` on.
+fn simulated_scan(
+    caster: &ExactCaster,
+    laser: Pose2,
+    t: f64,
+    beams: usize,
+    hit_max_m: f64,
+    noise: &Normal<f64>,
+    rng: &mut Xoshiro256PlusPlus,
+) -> LaserScan {
+    let angle_min = -0.75 * PI;
+    let inc = 1.5 * PI / (beams - 1) as f64;
+    let ranges_m = (0..beams)
+        .map(|i| {
+            let r = caster.cast(
+                laser.translation(),
+                laser.theta + angle_min + i as f64 * inc,
+            );
+            if r >= hit_max_m {
+                30.0
+            } else {
+                (r + noise.sample(rng)).max(0.0) as f32
+            }
+        })
+        .collect();
+    LaserScan {
+        stamp: Stamp::from_secs_f64(t),
+        angle_min_rad: angle_min,
+        angle_increment_rad: inc,
+        range_min_m: 0.05,
+        range_max_m: 30.0,
+        ranges_m,
+    }
+}
+
 struct Stream {
     odometry: Vec<Odometry>,
     scans: Vec<LaserScan>,
@@ -111,29 +147,15 @@ fn make_stream_scaled(
         let t = k as f64 * 0.025;
         let (pose, _, _) = truth_at(t);
         let laser = pose.compose(base_from_laser);
-        let angle_min = -0.75 * PI;
-        let inc = 1.5 * PI / 270.0;
-        let ranges = (0..271)
-            .map(|i| {
-                let r = caster.cast(
-                    laser.translation(),
-                    laser.theta + angle_min + i as f64 * inc,
-                );
-                if r >= 12.0 {
-                    30.0
-                } else {
-                    (r + range_noise.sample(&mut rng)).max(0.0) as f32 as f64
-                }
-            } as f32)
-            .collect();
-        scans.push(LaserScan {
-            stamp: Stamp::from_secs_f64(t),
-            angle_min_rad: angle_min,
-            angle_increment_rad: inc,
-            range_min_m: 0.05,
-            range_max_m: 30.0,
-            ranges_m: ranges,
-        });
+        scans.push(simulated_scan(
+            &caster,
+            laser,
+            t,
+            271,
+            12.0,
+            &range_noise,
+            &mut rng,
+        ));
         truth.push((Stamp::from_secs_f64(t), pose));
     }
     Stream {
@@ -1029,29 +1051,19 @@ fn corridor_stream(odom_scale: f64, seed: u64) -> Stream {
             }
         })
         .collect();
-    let (angle_min, inc) = (-0.75 * PI, 1.5 * PI / 1080.0);
     let (mut scans, mut truth) = (Vec::new(), Vec::new());
     for k in 1..=600 {
         let t = k as f64 * 0.025;
         let pose = truth_at(t);
-        let ranges_m = (0..1081)
-            .map(|i| {
-                let r = caster.cast(pose.translation(), pose.theta + angle_min + i as f64 * inc);
-                if r >= 30.0 {
-                    30.0
-                } else {
-                    (r + range_noise.sample(&mut rng)).max(0.0) as f32
-                }
-            })
-            .collect();
-        scans.push(LaserScan {
-            stamp: Stamp::from_secs_f64(t),
-            angle_min_rad: angle_min,
-            angle_increment_rad: inc,
-            range_min_m: 0.05,
-            range_max_m: 30.0,
-            ranges_m,
-        });
+        scans.push(simulated_scan(
+            &caster,
+            pose,
+            t,
+            1081,
+            30.0,
+            &range_noise,
+            &mut rng,
+        ));
         truth.push((Stamp::from_secs_f64(t), pose));
     }
     Stream {
