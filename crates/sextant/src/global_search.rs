@@ -36,13 +36,16 @@
 //! the result is the same whatever the thread count.
 //!
 //! # Speed
-//! The same sums as above, computed faster: the pooled bytes are stored in s column-phase
-//! planes so that one beam's lookups for a row of blocks are one contiguous slice, added
-//! into u16 partial sums per L1-sized tile of blocks; each heading keeps only the pairs
-//! at or above its k-th best score (found by a histogram) instead of sorting; the fine
-//! level turns each rotated endpoint into one integer cell offset for the whole block.
+//! The sums above, computed faster: the pooled bytes are stored in s column-phase planes
+//! so that one beam's lookups for a row of blocks are one contiguous slice, added into
+//! u16 partial sums per L1-sized tile of blocks (the same integers); each heading keeps
+//! only the pairs at or above its k-th best score (found by a histogram) instead of
+//! sorting (the same final list); the fine level turns each rotated endpoint into one
+//! integer cell offset ⌊e + 0.5⌋ for the whole block, the cell ⌊c + 0.5 + e⌋ of the
+//! direct sum except where that sum's rounding lands exactly on a cell edge.
 //! `coarse_and_refine_match_the_direct_sums` checks both levels against the sums written
-//! out; `cargo bench -p sextant-sim --bench hot_paths global_search` measures it.
+//! out (equal on every case it tries; the sim bags' estimates are byte-identical);
+//! `cargo bench -p sextant-sim --bench hot_paths global_search` measures it.
 
 use crate::geom::Pose2;
 use crate::map::FreeSpace;

@@ -413,7 +413,7 @@ impl Default for LocalizerConfig {
             // Squash 1 (no squash): the scan weighs as its beams' product. With the
             // seed's 0.25 a 0.8× odometry outruns the scan on straights (issue 6's slip
             // runs: Spielberg seed 3, 3.2 m APE at 0.25, 0.019 m at 1 with informative
-            // beams; nominal sim bags unchanged within 0.003 m).
+            // beams; the sim bags' mean APE over seeds 0-3 within 0.001 m).
             filter: FilterConfig {
                 squash: 1.0,
                 ..FilterConfig::default()
@@ -429,8 +429,9 @@ impl Default for LocalizerConfig {
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
             // 400: steady tracking sits at the minimum, and casting is most of the
-            // update; 500 left `localize` at 9.7-10.0x real time on the Spielberg sim bag
-            // once informative beams were on, 400 gives 10.9x at the same accuracy.
+            // update; 500 left `localize` at 8.8-11.0x real time (median 9.9x) on the
+            // Spielberg sim bag once informative beams were on, 400 gives 10.4-11.0x at
+            // the same accuracy.
             kld: Some(KldConfig {
                 min_particles: 400,
                 max_particles: 2000,
