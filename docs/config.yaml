@@ -127,14 +127,14 @@ global:                        # global localization (--global) and re-initialis
     bin_theta_deg: 10.0
   reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
   reinit_min_lost_scans: 10    # ... and for at least this many consecutive scans
-  squash: 0.025                # exponent on the scan likelihood while global (softer: aliased places survive; 0.1 per 61 beams)
-  min_particles: 2000          # fewest particles while global
+  squash: 0.025                # exponent on the scan likelihood while global, per `beams` beams (softer: aliased places survive; ray casting applies 0.1 on 61 beams)
+  min_particles: 4000          # fewest particles while global
   update_min_m: 0.1            # while global, weigh a scan only after this much odometry travel, m (a robot standing still sees one scan again and again) ...
   update_min_deg: 5.0          # ... or this much turning, degrees (0 and 0: every scan)
-  exit_cluster_weight: 0.95    # the global phase ends on converged, or once one cluster holds this share of the weight and explains the scan inside the health spread bounds (null: on converged alone)
+  exit_cluster_weight: 0.95    # the global phase ends once one cluster holds this share of the weight and is converged or explains the scan inside the health spread bounds (null: on converged alone)
   beams: 241                   # beams per scan while weighing with the field (null: filter.beams); the field is cheap, aliased places differ in small features
-  likelihood_field: true       # weigh with sensor_model.likelihood_field while global (cheap, smooth); false: the tracking sensor (ray cast) throughout
-  ray_cast_below: 0            # with the field on: the tracking sensor once the set has this many particles or fewer (filter.beams, squash scaled per beam; 0: the field throughout)
+  likelihood_field: false      # true: weigh with sensor_model.likelihood_field while global (cheap, smooth, but blind to far openings); false: the tracking sensor (ray cast) throughout
+  ray_cast_below: 10000        # with the field on (a reset, or likelihood_field: true): the tracking sensor once the set has this many particles or fewer (filter.beams, squash scaled per beam; 0: the field throughout)
   search:                      # seed the global set from a scan-matching search of the first scan
     enabled: true              # false: a uniform start over the free space
     block_cells: 4             # coarse level: laser positions in blocks of this many cells a side
@@ -158,6 +158,7 @@ global:                        # global localization (--global) and re-initialis
     fraction: 0.5              # then global again: this share of global.particles seeded from the search joins the tracked cloud
     min_distance_m: 1.0        # hypotheses nearer the estimate (and within 0.3 rad) are its own place
     apply_after_s: 0.25        # the search runs beside the filter; its answer is taken this long after the scan it searched, s (0: inside that update)
+    likelihood_field: true     # weigh the global phase a reset starts with the search's likelihood field, whatever global.likelihood_field says (false: as global.likelihood_field)
 
 health:
   explain_tolerance_m: 0.3     # a beam is explained when |measured - expected| <= this, m

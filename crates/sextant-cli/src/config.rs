@@ -807,6 +807,9 @@ pub struct ResetSection {
     /// The search runs beside the filter; its answer is taken this long after the scan
     /// it searched, s (0: inside that scan's update). Default 0.25.
     pub apply_after_s: f64,
+    /// Weigh the global phase a reset starts with the search's likelihood field, whatever
+    /// `global.likelihood_field` says (false: as `global.likelihood_field`). Default true.
+    pub likelihood_field: bool,
 }
 
 impl Default for ResetSection {
@@ -824,6 +827,7 @@ impl Default for ResetSection {
             fraction: c.fraction,
             min_distance_m: c.min_distance_m,
             apply_after_s: c.apply_after_s,
+            likelihood_field: c.likelihood_field,
         }
     }
 }
@@ -1224,6 +1228,7 @@ impl ConfigFile {
                     fraction: self.global.reset.fraction,
                     min_distance_m: self.global.reset.min_distance_m,
                     apply_after_s: self.global.reset.apply_after_s,
+                    likelihood_field: self.global.reset.likelihood_field,
                 }),
             },
             health: HealthConfig {

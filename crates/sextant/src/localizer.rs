@@ -218,11 +218,18 @@ pub struct GlobalConfig {
     /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
     /// track; at 40 Hz the time rule decides.
     pub reinit_min_lost_scans: usize,
-    /// Squash exponent while global. By default 0.025 (0.1 per 61 beams, over the 241
-    /// beams of [`GlobalConfig::beams`]): one scan must not collapse the set onto a few
-    /// aliased hypotheses before motion can tell them apart.
+    /// Squash exponent while global, on the [`GlobalConfig::beams`] beams of the field; the
+    /// ray-cast weighing (the default) applies it with the same strength per beam,
+    /// `squash × beams / filter.beams`. By default 0.025 (0.1 per 61 beams): one scan must
+    /// not collapse the set onto a few aliased hypotheses before motion can tell them
+    /// apart. (Over 50 runs each, ray casting: half this squash converged in 46 of Levine
+    /// and 42 of Monza, against 47 and 45; twice it with 4000 particles in 47 and 44
+    /// against 47 and 47.)
     pub squash: f64,
-    /// Fewest particles while global. By default 2000.
+    /// Fewest particles while global. By default 4000: with 2000, the ambiguous first
+    /// seconds on a race-track straight thinned the particles near the truth out before
+    /// the scans could tell (Monza 45 → 47 of 50 runs, Levine 47 both; 8000 gave the
+    /// same 47 and 47).
     pub min_particles: usize,
     /// Beams per scan while the global phase weighs with the field
     /// ([`GlobalConfig::likelihood_field`]), selected as while tracking. By default 241:
@@ -238,36 +245,44 @@ pub struct GlobalConfig {
     pub update_min_m: f64,
     /// ... or turned this far, radians. By default 5°.
     pub update_min_rad: f64,
-    /// The global phase ends when the health is `converged`, or once the best cluster
-    /// holds this share of the weight and explains the scan (smoothed fraction ≥
-    /// `health.fraction_high`) with a spread inside the health's zero-score bounds
-    /// (`spread_high_m`, `spread_high_rad`). By default 0.95. The soft global squash holds
-    /// a single hypothesis about 0.4 m wide on a race-track straight, wider than the
-    /// health's `converged` spread: waiting for `converged` kept the phase on for seconds
-    /// while its mean drifted along the track, and the tracking squash sharpens it in a
-    /// few scans. (Requiring this share on `converged` too, so that two tight clusters
-    /// could not end the phase, lost 2 of 50 Levine runs: the phase outlasted 5 s.)
+    /// The global phase ends once the best cluster holds this share of the weight and
+    /// either the health is `converged` or the cluster explains the scan (smoothed
+    /// fraction ≥ `health.fraction_high`) with a spread inside the health's zero-score
+    /// bounds (`spread_high_m`, `spread_high_rad`). By default 0.95.
+    /// - The second way out: the soft global squash holds a single hypothesis about
+    ///   0.4 m wide on a race-track straight, wider than the health's `converged` spread;
+    ///   waiting for `converged` kept the phase on for seconds while its mean drifted
+    ///   along the track, and the tracking squash sharpens it in a few scans.
+    /// - The share on `converged` too: `converged` needs only a cluster ramp of 0.8, and a
+    ///   phase that ended with a mirror-image cluster still holding a third of the weight
+    ///   handed it to the tracking squash, which picks one of two equal clusters within a
+    ///   few scans, often the wrong one (with ray casting, Levine 46 → 47 of 50 runs).
+    ///
     /// `None`: the phase ends on `converged` alone.
     pub exit_cluster_weight: Option<f64>,
     /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
     /// with these parameters, while the set is larger than
     /// [`GlobalConfig::ray_cast_below`]; the tracking sensor takes over once the phase
-    /// ends. By default on, with the field's defaults. `None`: the tracking sensor (ray
-    /// cast, `filter.beams`) throughout the phase.
+    /// ends. By default `None`: the tracking sensor (ray cast, `filter.beams`) throughout
+    /// the phase.
     /// - The field cannot tell an endpoint on a wall from one just behind it, and
     ///   Levine's mirror-image corridors differ mostly in beams that look through a far
-    ///   opening: ray casting converged in 48 of 50 Levine runs against the field's 45.
-    /// - On the race tracks the field did better (Spielberg 50 against 48, Monza 47
-    ///   against 44, and more kidnap recoveries), and the race tracks are the first
-    ///   users', so the field stays the default.
+    ///   opening. On Levine the field kept the true corridor and its mirror image at
+    ///   equal weight for seconds (with the corridor and the mirror image each holding
+    ///   about 40 % of the weight, the report picked one) where ray casting told them
+    ///   apart: 41 of 50 Levine runs converged with the field, 46 with ray casting
+    ///   (Monza 45 both; with the exit rule and 4000 particles 47 and 47).
+    /// - With the exit rule, the field down to 3000 particles and ray casting below:
+    ///   Levine 45, Monza 48; down to 20 000 (4000 particles): Levine 42.
+    /// - Ray casting the 60 000 particles of the first scan costs about 0.3 s once
+    ///   (offline); the live node (`sextant-ros`) keeps the field while the set is large.
     pub likelihood_field: Option<LikelihoodFieldParams>,
     /// With the field on, the global phase weighs with the tracking sensor once the set
     /// has shrunk to this many particles or fewer, with `filter.beams` beams and the
     /// global squash scaled to the same strength per beam (`squash × beams /
-    /// filter.beams`). By default 0: the field throughout the phase. (Of the 5 Levine
-    /// seeds that fail with the field, 10 000 passed 2, 3000 passed 3 and ray casting
-    /// throughout 4; but over 50 Levine seeds 3000 converged in 44 against the field's
-    /// 45, failing others.)
+    /// filter.beams`). By default 10 000 (with the default global start, which ray-casts,
+    /// this concerns the phase a sensor reset starts:
+    /// [`SensorResetConfig::likelihood_field`]); 0: the field throughout the phase.
     pub ray_cast_below: usize,
     /// Seed the global particles from a scan-matching search of the first scan
     /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
@@ -340,6 +355,15 @@ pub struct SensorResetConfig {
     /// `uncertain`. 0: the search runs inside the update that triggers it (which then
     /// takes 0.2–1 s). By default 0.25.
     pub apply_after_s: f64,
+    /// Weigh the global phase a reset starts with the search's likelihood field (on
+    /// `global.beams` beams, `global.squash`) while it holds more than
+    /// `global.ray_cast_below` particles, then ray-cast, whatever `global.likelihood_field`
+    /// says for a global start. By default true. A reset adds 30 000 particles around the
+    /// search's hypotheses to the tracked cloud: ray casting them from the first scan
+    /// thinned out the ones near the truth on Monza's straights (kidnap recovered in 17
+    /// of 20 runs), the field throughout held Levine's mirror images at equal weight (16
+    /// of 20); the field down to 10 000 particles recovered 20 and 19.
+    pub likelihood_field: bool,
 }
 
 impl Default for SensorResetConfig {
@@ -354,6 +378,7 @@ impl Default for SensorResetConfig {
             fraction: 0.5,
             min_distance_m: 1.0,
             apply_after_s: 0.25,
+            likelihood_field: true,
         }
     }
 }
@@ -394,13 +419,13 @@ impl Default for GlobalConfig {
             reinit_after_lost_s: Some(0.5),
             reinit_min_lost_scans: 10,
             squash: 0.025,
-            min_particles: 2000,
+            min_particles: 4000,
             beams: Some(241),
             update_min_m: 0.1,
             update_min_rad: 5f64.to_radians(),
             exit_cluster_weight: Some(0.95),
-            likelihood_field: Some(LikelihoodFieldParams::default()),
-            ray_cast_below: 0,
+            likelihood_field: None,
+            ray_cast_below: 10_000,
             search: Some(GlobalSearchConfig::default()),
             reset: Some(SensorResetConfig::default()),
         }
@@ -618,6 +643,10 @@ pub struct Localizer {
     grid: OccupancyGrid,
     tracking_field: Option<LikelihoodField>,
     global_field: Option<Arc<LikelihoodField>>,
+    /// The field this global phase weighs with (the global field for a global start, the
+    /// search's for a reset with [`SensorResetConfig::likelihood_field`]); `None`: ray
+    /// casting.
+    phase_field: Option<Arc<LikelihoodField>>,
     /// The global search and the field it searches (the global field, or its own when
     /// `global.likelihood_field` is off); built on first use.
     search: Option<(Arc<GlobalSearch>, Arc<LikelihoodField>)>,
@@ -780,6 +809,7 @@ impl Localizer {
             outweighed_scans: 0,
             tracking_field,
             global_field: None,
+            phase_field: None,
             search: None,
             pending_reset: None,
             search_pool: None,
@@ -848,6 +878,7 @@ impl Localizer {
                     .ok()
                     .map(Arc::new);
         }
+        self.phase_field = self.global_field.clone();
         let free = free_space_of(&self.free, &self.grid);
         self.filter.init_uniform(free, self.config.global.particles);
         self.ensure_search();
@@ -1050,8 +1081,13 @@ impl Localizer {
             return ResetStep::Idle;
         }
         self.fruitless_searches = 0;
-        let Some((search, _)) = &self.search else {
+        let Some((search, field)) = &self.search else {
             return ResetStep::Idle;
+        };
+        self.phase_field = if rc.likelihood_field {
+            Some(Arc::clone(field))
+        } else {
+            self.global_field.clone()
         };
         // Global again, seeded from this scan, the tracked cloud kept beside the new
         // particles: the next scans decide, with the global phase's softer weighing and
@@ -1353,7 +1389,7 @@ impl Localizer {
             self.counters.extrapolated += 1;
         }
         self.global_weighs_field = self.global_phase
-            && self.global_field.is_some()
+            && self.phase_field.is_some()
             && self.filter.particles().len() > self.config.global.ray_cast_below;
         let beams = self.select_beams(scan);
         // A scan without a usable beam is a skipped scan, held or not.
@@ -1393,7 +1429,7 @@ impl Localizer {
                 self.config.filter.squash
             });
             let field = if self.global_weighs_field {
-                self.global_field.as_deref()
+                self.phase_field.as_deref()
             } else {
                 self.tracking_field.as_ref()
             };
@@ -1611,18 +1647,17 @@ impl Localizer {
 
     /// True when the global phase may end ([`GlobalConfig::exit_cluster_weight`]).
     fn global_settled(&self, health: &Health) -> bool {
-        if health.state == HealthState::Converged {
-            return true;
-        }
+        let converged = health.state == HealthState::Converged;
         let Some(w) = self.config.global.exit_cluster_weight else {
-            return false;
+            return converged;
         };
         let h = &self.config.health;
         let i = &health.inputs;
         i.best_cluster_weight >= w
-            && health.smoothed_fraction >= h.fraction_high
-            && i.spread_m < h.spread_high_m
-            && i.spread_rad < h.spread_high_rad
+            && (converged
+                || (health.smoothed_fraction >= h.fraction_high
+                    && i.spread_m < h.spread_high_m
+                    && i.spread_rad < h.spread_high_rad))
     }
 
     /// Resamples when due. Returns (resampled, injected fraction).

@@ -570,6 +570,14 @@ fn global_localization_converges_and_shrinks() {
     let results = run_sequential(&mut loc, &s);
     assert_eq!(results[0].report.particles, 8000);
     assert!(results[0].report.global);
+    // A global start ray-casts by default: the tracking sensor's beams, not the field's.
+    assert!(config.global.likelihood_field.is_none());
+    for r in results
+        .iter()
+        .filter(|r| r.report.global && !r.report.skipped)
+    {
+        assert_eq!(r.report.beams.used, config.filter.beams, "at {:?}", r.stamp);
+    }
     let errs = errors(&results, &s);
     let c = converged_after(&errs).expect("global localization converges");
     assert!(errs[c].0 <= 5.0, "converged only at {} s", errs[c].0);
@@ -587,9 +595,10 @@ fn global_localization_converges_and_shrinks() {
 
 #[test]
 fn the_global_phase_ends_when_one_cluster_holds_the_weight() {
-    // The phase ends right after the first scan whose health is `converged` or whose best
-    // cluster holds `exit_cluster_weight` of the weight, explains the scan and lies inside
-    // the health's spread bounds; with the rule off, right after the first `converged`.
+    // The phase ends right after the first scan whose best cluster holds
+    // `exit_cluster_weight` of the weight and either is `converged` or explains the scan
+    // inside the health's spread bounds; with the rule off, right after the first
+    // `converged`.
     let s = make_stream(12.0, Pose2::IDENTITY, 4);
     let end_of_phase = |exit: Option<f64>| {
         let mut config = global_config(8000);
@@ -608,13 +617,14 @@ fn the_global_phase_ends_when_one_cluster_holds_the_weight() {
         let results = run_sequential(&mut loc, &s);
         let settled = |r: &ScanResult| {
             let i = &r.health.inputs;
-            r.health.state == sextant::health::HealthState::Converged
-                || exit.is_some_and(|w| {
-                    i.best_cluster_weight >= w
-                        && r.health.smoothed_fraction >= h.fraction_high
-                        && i.spread_m < h.spread_high_m
-                        && i.spread_rad < h.spread_high_rad
-                })
+            let converged = r.health.state == sextant::health::HealthState::Converged;
+            exit.map_or(converged, |w| {
+                i.best_cluster_weight >= w
+                    && (converged
+                        || (r.health.smoothed_fraction >= h.fraction_high
+                            && i.spread_m < h.spread_high_m
+                            && i.spread_rad < h.spread_high_rad))
+            })
         };
         let first = results
             .iter()
@@ -912,7 +922,14 @@ fn a_reset_does_not_end_its_own_global_phase() {
 
 #[test]
 fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
-    let (results, after, kidnap_s, loc) = run_kidnap(true);
+    // The reset adds 4000 particles (half of `global.particles`) to the tracked cloud,
+    // and the phase keeps at least `global.min_particles` (4000): hand over at that
+    // floor, so that the phase shows both sensors.
+    let ray_cast_below = 4000;
+    let (results, after, kidnap_s, loc) = run_kidnap_with(
+        Some(sextant::localizer::SensorResetConfig::default()),
+        |c| c.global.ray_cast_below = ray_cast_below,
+    );
     // The search finds the better explanation and the filter goes global.
     assert!(loc.counters().sensor_resets >= 1, "{:?}", loc.counters());
     let first_global = results
@@ -920,6 +937,31 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
         .find(|r| r.stamp.as_secs_f64() >= kidnap_s && r.report.global)
         .expect("the reset starts a global phase");
     assert!(first_global.stamp.as_secs_f64() - kidnap_s <= 1.0);
+    // ... weighed with the search's likelihood field on `global.beams` while the set is
+    // larger than `ray_cast_below`, then ray cast on `filter.beams`
+    // (`SensorResetConfig::likelihood_field`), though a global start ray-casts throughout.
+    let c = loc.config();
+    assert!(c.global.likelihood_field.is_none());
+    let field_beams = c.global.beams.expect("241 by default");
+    assert!(field_beams > c.filter.beams);
+    let phase: Vec<&ScanResult> = results
+        .iter()
+        .filter(|r| r.stamp >= first_global.stamp && r.report.global && !r.report.skipped)
+        .collect();
+    for r in &phase {
+        let expected = if r.report.particles > ray_cast_below {
+            field_beams
+        } else {
+            c.filter.beams
+        };
+        assert_eq!(
+            r.report.beams.used, expected,
+            "{} particles",
+            r.report.particles
+        );
+    }
+    assert_eq!(phase[0].report.beams.used, field_beams);
+    assert!(phase.iter().any(|r| r.report.beams.used == c.filter.beams));
 
     assert!(
         results
