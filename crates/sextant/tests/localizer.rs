@@ -99,6 +99,18 @@ fn make_stream(duration_s: f64, base_from_laser: Pose2, seed: u64) -> Stream {
     make_stream_scaled(duration_s, base_from_laser, seed, 1.03)
 }
 
+/// The exact caster the simulated streams read their ranges from (unknown is free).
+fn exact_caster(map: &OccupancyGrid, max_range_m: f64) -> ExactCaster {
+    ExactCaster::new(
+        map,
+        RayCastConfig {
+            max_range_m,
+            unknown_blocks: false,
+        },
+    )
+    .unwrap()
+}
+
 /// [`make_stream`] with the odometry's speed `odom_scale` times the truth's.
 fn make_stream_scaled(
     duration_s: f64,
@@ -107,14 +119,7 @@ fn make_stream_scaled(
     odom_scale: f64,
 ) -> Stream {
     let map = world_map();
-    let caster = ExactCaster::new(
-        &map,
-        RayCastConfig {
-            max_range_m: 12.0,
-            unknown_blocks: false,
-        },
-    )
-    .unwrap();
+    let caster = exact_caster(&map, 12.0);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let range_noise = Normal::new(0.0, 0.01).unwrap();
     let speed_noise = Normal::new(0.0, 0.02).unwrap();
@@ -535,14 +540,7 @@ fn extrapolation_follows_the_twist() {
 fn make_kidnap_stream(duration_s: f64, kidnap_s: f64, jump_s: f64, seed: u64) -> Stream {
     let mut s = make_stream(duration_s, Pose2::IDENTITY, seed);
     let map = world_map();
-    let caster = ExactCaster::new(
-        &map,
-        RayCastConfig {
-            max_range_m: 12.0,
-            unknown_blocks: false,
-        },
-    )
-    .unwrap();
+    let caster = exact_caster(&map, 12.0);
     for (scan, truth) in s.scans.iter_mut().zip(s.truth.iter_mut()) {
         let t = scan.stamp.as_secs_f64();
         if t < kidnap_s {
@@ -1071,14 +1069,7 @@ fn corridor_map() -> OccupancyGrid {
 /// reporting `odom_scale` × the motion; 1081 beams over 270°, 30 m range, 1 cm noise.
 fn corridor_stream(odom_scale: f64, seed: u64) -> Stream {
     let map = corridor_map();
-    let caster = ExactCaster::new(
-        &map,
-        RayCastConfig {
-            max_range_m: 30.0,
-            unknown_blocks: false,
-        },
-    )
-    .unwrap();
+    let caster = exact_caster(&map, 30.0);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let range_noise = Normal::new(0.0, 0.01).unwrap();
     let truth_at = |t: f64| Pose2::new(4.0 + 2.0 * t, 1.7, 0.0);
