@@ -753,7 +753,7 @@ pub struct GlobalSection {
     pub reinit_min_lost_scans: usize,
     /// Squash exponent while global. Default 0.025.
     pub squash: f64,
-    /// Fewest particles while global. Default 2000.
+    /// Fewest particles while global. Default 4000.
     pub min_particles: usize,
     /// Beams per scan while global on the field; `null`: `filter.beams`. Default 241.
     pub beams: Option<usize>,
@@ -761,17 +761,18 @@ pub struct GlobalSection {
     pub update_min_m: f64,
     /// ... or this much turning, degrees. Default 5.
     pub update_min_deg: f64,
-    /// The global phase ends on `converged`, or once the best cluster holds this share of
-    /// the weight and explains the scan inside the health's spread bounds; `null`: on
-    /// `converged` alone. Default 0.95.
+    /// The global phase ends once the best cluster holds this share of the weight and
+    /// either the health is `converged` or the cluster explains the scan inside the
+    /// health's spread bounds; `null`: on `converged` alone. Default 0.95.
     pub exit_cluster_weight: Option<f64>,
     /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global,
-    /// down to `ray_cast_below` particles. Default true; false: the tracking sensor
-    /// throughout.
+    /// down to `ray_cast_below` particles. Default false: the tracking sensor (ray cast,
+    /// `filter.beams`) throughout.
     pub likelihood_field: bool,
     /// With the field on, weigh with the tracking sensor once the set has this many
     /// particles or fewer (`filter.beams`, squash scaled per beam); 0: the field
-    /// throughout. Default 0.
+    /// throughout. Default 10000 (also the hand-over of a reset's phase,
+    /// `reset.likelihood_field`).
     pub ray_cast_below: usize,
     /// Seed from a scan-matching search of the first scan (`sextant::global_search`).
     pub search: SearchSection,
