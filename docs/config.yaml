@@ -156,6 +156,7 @@ global:                        # global localization (--global) and re-initialis
     max_interval_s: 16.0       # ... up to this
     margin_per_beam: 0.1       # a hypothesis must beat the estimate by this many nats per used beam
     fraction: 0.5              # then global again: this share of global.particles seeded from the search joins the tracked cloud
+    tracked_mass: 0.5          # prior weight the tracked cloud keeps beside the added particles (they share the rest), in [0, 1]
     min_distance_m: 1.0        # hypotheses nearer the estimate (and within 0.3 rad) are its own place
     apply_after_s: 0.25        # the search runs beside the filter; its answer is taken this long after the scan it searched, s (0: inside that update)
     likelihood_field: true     # weigh the global phase a reset starts with the search's likelihood field, whatever global.likelihood_field says (false: as global.likelihood_field)

@@ -803,6 +803,9 @@ pub struct ResetSection {
     pub margin_per_beam: f64,
     /// Particles added, share of `global.particles`. Default 0.5.
     pub fraction: f64,
+    /// Prior weight the tracked cloud keeps beside the added particles, in [0, 1].
+    /// Default 0.5.
+    pub tracked_mass: f64,
     /// Hypotheses nearer the estimate are its own place, m. Default 1.
     pub min_distance_m: f64,
     /// The search runs beside the filter; its answer is taken this long after the scan
@@ -826,6 +829,7 @@ impl Default for ResetSection {
             max_interval_s: c.max_interval_s,
             margin_per_beam: c.margin_per_beam,
             fraction: c.fraction,
+            tracked_mass: c.tracked_mass,
             min_distance_m: c.min_distance_m,
             apply_after_s: c.apply_after_s,
             likelihood_field: c.likelihood_field,
@@ -1227,6 +1231,7 @@ impl ConfigFile {
                     max_interval_s: self.global.reset.max_interval_s,
                     margin_per_beam: self.global.reset.margin_per_beam,
                     fraction: self.global.reset.fraction,
+                    tracked_mass: self.global.reset.tracked_mass,
                     min_distance_m: self.global.reset.min_distance_m,
                     apply_after_s: self.global.reset.apply_after_s,
                     likelihood_field: self.global.reset.likelihood_field,

@@ -285,6 +285,64 @@ fn spielberg_with_its_centerline_and_raceline() {
     }
 }
 
+/// A false alarm of sensor resetting: on Budapest's raceline at 8 m/s with unmapped
+/// obstacles (seed 2), the search finds a place that fits one scan better than the
+/// correct estimate, at 3.95 s, and the filter goes global beside its tracked cloud. With
+/// the added particles weighted by count, and the estimate's own place re-seeded too,
+/// the reported pose then jumped up to 9 m away; now the tracked cloud keeps half the
+/// weight and the run stays within 0.25 m (0.13 m measured) throughout.
+#[test]
+fn a_false_sensor_reset_keeps_the_tracked_pose() {
+    let dir = shared_maps().join("racetrack_Budapest");
+    if !dir.exists() {
+        eprintln!("skipped: {} is not on this machine", dir.display());
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = dir.join("Budapest_map.yaml");
+    let sim = tmp.path().join("sim");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--path",
+        s(&dir.join("Budapest_raceline.csv")),
+        "--speed",
+        "8",
+        "--duration",
+        "6",
+        "--scenario",
+        "obstacles",
+        "--seed",
+        "2",
+        "--out",
+        s(&sim),
+    ]);
+    let out = tmp.path().join("loc");
+    ok(&[
+        "localize",
+        "--map",
+        s(&yaml),
+        "--bag",
+        s(&sim.join("bag")),
+        "--init-file",
+        s(&sim.join("initial_pose.json")),
+        "--truth",
+        s(&sim.join("truth.tum")),
+        "--out",
+        s(&out),
+    ]);
+    let run = json(&out.join("run.json"));
+    assert!(
+        run["localizer"]["sensor_resets"].as_u64().unwrap() >= 1,
+        "the scenario must still trigger a reset to test it: {}",
+        run["localizer"]
+    );
+    let metrics = json(&out.join("metrics.json"));
+    let max = metrics["max_position_error_m"].as_f64().unwrap();
+    assert!(max <= 0.25, "max position error {max} m");
+}
+
 #[test]
 fn bad_arguments_are_errors_that_say_why() {
     let tmp = tempfile::tempdir().unwrap();

@@ -504,11 +504,37 @@ impl ParticleFilter {
         }
     }
 
-    /// Adds `poses` to the current particles; all weights become uniform.
-    pub fn add_poses(&mut self, poses: &[Pose2]) {
-        let mut all = self.set.poses();
-        all.extend_from_slice(poses);
-        self.set_poses(&all);
+    /// Adds the particles of `other` as a mixture component: afterwards they hold the
+    /// share `mass` of the total weight and the current particles `1 − mass`, each set in
+    /// proportion to its own weights (log wᵢ ← ln(1 − mass) + log wᵢ for the current ones,
+    /// ln(mass) + log wⱼ for the added ones). The prior of the mixture is thus set by
+    /// `mass`, not by how many particles each set has. `mass` is clamped to [0, 1]: at 0
+    /// nothing is added, at 1 (or with no current particles) `other` replaces the set.
+    pub fn add_set(&mut self, other: &ParticleSet, mass: f64) {
+        let mass = if mass.is_nan() {
+            0.0
+        } else {
+            mass.clamp(0.0, 1.0)
+        };
+        if other.is_empty() || mass == 0.0 {
+            return;
+        }
+        if self.set.is_empty() || mass == 1.0 {
+            self.set = other.clone();
+            normalise_log(&mut self.set.log_weight);
+            return;
+        }
+        let (keep, add) = ((1.0 - mass).ln(), mass.ln());
+        for lw in &mut self.set.log_weight {
+            *lw += keep;
+        }
+        self.set.x.extend_from_slice(&other.x);
+        self.set.y.extend_from_slice(&other.y);
+        self.set.theta.extend_from_slice(&other.theta);
+        self.set
+            .log_weight
+            .extend(other.log_weight.iter().map(|lw| lw + add));
+        normalise_log(&mut self.set.log_weight);
     }
 
     /// Clusters of the current weighted set, heaviest first.
@@ -598,6 +624,41 @@ mod tests {
         assert_abs_diff_eq!(e.covariance[1][1], 4.0, epsilon = 1e-12);
         assert_abs_diff_eq!(e.covariance[0][1], 2.0, epsilon = 1e-12);
         assert_abs_diff_eq!(e.covariance[2][2], 0.01, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn an_added_set_holds_its_mass_whatever_its_size() {
+        // Two current particles weighted 0.25 / 0.75, then 1000 added particles with
+        // mass 0.5: the current ones hold 0.125 and 0.375, each added one 0.5 / 1000.
+        let mut f = ParticleFilter::new(FilterConfig::default(), 1);
+        f.set_poses(&[Pose2::new(0.0, 0.0, 0.0), Pose2::new(1.0, 0.0, 0.0)]);
+        f.set.log_weight = vec![0.25f64.ln(), 0.75f64.ln()];
+        let mut other = ParticleFilter::new(FilterConfig::default(), 2);
+        other.set_poses(&vec![Pose2::new(50.0, 0.0, 1.0); 1000]);
+        f.add_set(other.particles(), 0.5);
+        let w = f.particles().weights();
+        assert_eq!(w.len(), 1002);
+        assert_abs_diff_eq!(w[0], 0.125, epsilon = 1e-12);
+        assert_abs_diff_eq!(w[1], 0.375, epsilon = 1e-12);
+        for &wj in &w[2..] {
+            assert_abs_diff_eq!(wj, 0.0005, epsilon = 1e-15);
+        }
+        assert_abs_diff_eq!(w.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
+        assert_eq!(f.particles().pose(2), Pose2::new(50.0, 0.0, 1.0));
+        // The mean follows the masses, not the counts: x = 0.375 + 0.5 · 50.
+        assert_abs_diff_eq!(f.estimate().unwrap().pose.x, 25.375, epsilon = 1e-9);
+
+        // Mass 0 adds nothing; mass 1 (or an empty filter) takes the other set alone.
+        let before = f.particles().clone();
+        f.add_set(other.particles(), 0.0);
+        assert_eq!(f.particles(), &before);
+        f.add_set(other.particles(), f64::NAN);
+        assert_eq!(f.particles(), &before);
+        f.add_set(other.particles(), 1.0);
+        assert_eq!(f.particles(), other.particles());
+        let mut empty = ParticleFilter::new(FilterConfig::default(), 3);
+        empty.add_set(other.particles(), 0.3);
+        assert_eq!(empty.particles(), other.particles());
     }
 
     #[test]

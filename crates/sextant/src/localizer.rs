@@ -308,9 +308,10 @@ pub struct GlobalConfig {
 /// Σ_k ln p (the same likelihood field, the same beams) by more than
 /// `margin_per_beam` × used beams are taken as evidence against the estimate. The filter
 /// then goes global again without forgetting: `fraction` × `global.particles` new
-/// particles around all the search's hypotheses (as a global start seeds them,
-/// [`GlobalSearchConfig`]) join the tracked cloud, and the global phase (its squash,
-/// sensor and budget) decides between them over the next scans. The health of that scan
+/// particles around the search's hypotheses elsewhere (as a global start seeds them,
+/// [`GlobalSearchConfig`]; the estimate's own place is the tracked cloud's) join the
+/// tracked cloud, which keeps `tracked_mass` of the prior weight, and the global phase
+/// (its squash, sensor and budget) decides between them over the next scans. The health of that scan
 /// is `uncertain` at most, and stays so until the global phase converges.
 ///
 /// Why: on a race track a kidnapped robot's scan is still "explained" by the old
@@ -344,6 +345,16 @@ pub struct SensorResetConfig {
     pub margin_per_beam: f64,
     /// Particles added, as a share of `global.particles`. By default 0.5.
     pub fraction: f64,
+    /// Prior weight that the tracked cloud keeps beside the added particles (which share
+    /// the rest), in [0, 1]; see [`crate::filter::ParticleFilter::add_set`]. By default
+    /// 0.5: a search that beats the estimate on one scan makes a kidnap as likely as not,
+    /// and the next scans decide. Before, the weight followed the particle counts: 400
+    /// tracked against 30 000 added put 99 % of the prior elsewhere, and a false alarm
+    /// (simulated Monza with unmapped obstacles at 8 m/s) reported a rival cluster 78 m
+    /// away on the next scans while the tracked cloud was 5 mm from the truth (measured
+    /// while the estimate's own place was still re-seeded: 0.1 and 0.25 still jumped
+    /// 0.5–6 m there). The kidnap experiments keep their rates with 0.5 (issue 6 note).
+    pub tracked_mass: f64,
     /// Hypotheses nearer the estimate than this (and 0.3 rad) are the estimate's own
     /// place, metres. By default 1.
     pub min_distance_m: f64,
@@ -376,6 +387,7 @@ impl Default for SensorResetConfig {
             max_interval_s: 16.0,
             margin_per_beam: 0.1,
             fraction: 0.5,
+            tracked_mass: 0.5,
             min_distance_m: 1.0,
             apply_after_s: 0.25,
             likelihood_field: true,
@@ -398,6 +410,11 @@ impl SensorResetConfig {
                 "fraction",
                 "in [0, 4]",
                 ok(self.fraction) && self.fraction <= 4.0,
+            ),
+            (
+                "tracked_mass",
+                "in [0, 1]",
+                ok(self.tracked_mass) && self.tracked_mass <= 1.0,
             ),
             ("min_distance_m", ">= 0", ok(self.min_distance_m)),
             ("apply_after_s", ">= 0", ok(self.apply_after_s)),
@@ -1061,8 +1078,12 @@ impl Localizer {
     }
 
     /// A search's answer for the scan at which the estimate was `estimate`: when a
-    /// hypothesis elsewhere beats `bar`, goes global around all of them (each carried by
-    /// `carry`, the motion since that scan), the tracked cloud kept.
+    /// hypothesis elsewhere beats `bar`, goes global around the hypotheses elsewhere
+    /// (each carried by `carry`, the motion since that scan), the tracked cloud kept with
+    /// `tracked_mass` of the weight. Hypotheses at the estimate's own place are not
+    /// seeded: the tracked cloud is that place, with its history; re-seeding it put
+    /// a chain of blobs along a straight into the tracked cluster and dragged its mean
+    /// 0.84 m along the track for a scan.
     fn apply_reset(
         &mut self,
         rc: &SensorResetConfig,
@@ -1071,11 +1092,11 @@ impl Localizer {
         bar: f64,
         carry: Pose2,
     ) -> ResetStep {
-        let contradicted = hyps.iter().any(|(p, ll)| {
-            *ll > bar
-                && (p.translation().distance(estimate.translation()) > rc.min_distance_m
-                    || angle_diff(p.theta, estimate.theta).abs() > 0.3)
-        });
+        let elsewhere = |p: &Pose2| {
+            p.translation().distance(estimate.translation()) > rc.min_distance_m
+                || angle_diff(p.theta, estimate.theta).abs() > 0.3
+        };
+        let contradicted = hyps.iter().any(|(p, ll)| *ll > bar && elsewhere(p));
         if !contradicted {
             self.fruitless_searches += 1;
             return ResetStep::Idle;
@@ -1093,13 +1114,17 @@ impl Localizer {
         // particles: the next scans decide, with the global phase's softer weighing and
         // larger budget, and without declaring convergence on the first aliased fit.
         let c = *search.config();
-        let centres: Vec<Pose2> = hyps.iter().map(|h| h.0.compose(carry)).collect();
-        let tracked = self.filter.particles().poses();
+        let centres: Vec<Pose2> = hyps
+            .iter()
+            .filter(|h| elsewhere(&h.0))
+            .map(|h| h.0.compose(carry))
+            .collect();
+        let tracked = self.filter.particles().clone();
         let free = free_space_of(&self.free, &self.grid);
         let n = ((rc.fraction * self.config.global.particles as f64).round() as usize).max(1);
         self.filter
             .init_seeded(&centres, c.sigma, free, n, c.uniform_fraction);
-        self.filter.add_poses(&tracked);
+        self.filter.add_set(&tracked, rc.tracked_mass);
         self.global_phase = true;
         self.reset_belief_state();
         self.counters.sensor_resets += 1;
