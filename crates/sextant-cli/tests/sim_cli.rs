@@ -253,13 +253,22 @@ fn shared_maps() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/maps")
 }
 
+/// The folder of a shared race track, or `None` (said on stderr) when it is not here.
+fn shared_track(name: &str) -> Option<PathBuf> {
+    let dir = shared_maps().join(format!("racetrack_{name}"));
+    if dir.exists() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: {} is not on this machine", dir.display());
+        None
+    }
+}
+
 #[test]
 fn spielberg_with_its_centerline_and_raceline() {
-    let dir = shared_maps().join("racetrack_Spielberg");
-    if !dir.exists() {
-        eprintln!("skipped: {} is not on this machine", dir.display());
+    let Some(dir) = shared_track("Spielberg") else {
         return;
-    }
+    };
     let tmp = tempfile::tempdir().unwrap();
     let yaml = dir.join("Spielberg_map.yaml");
     for (name, file) in [
@@ -293,11 +302,9 @@ fn spielberg_with_its_centerline_and_raceline() {
 /// weight and the run stays within 0.25 m (0.13 m measured) throughout.
 #[test]
 fn a_false_sensor_reset_keeps_the_tracked_pose() {
-    let dir = shared_maps().join("racetrack_Budapest");
-    if !dir.exists() {
-        eprintln!("skipped: {} is not on this machine", dir.display());
+    let Some(dir) = shared_track("Budapest") else {
         return;
-    }
+    };
     let tmp = tempfile::tempdir().unwrap();
     let yaml = dir.join("Budapest_map.yaml");
     let sim = tmp.path().join("sim");

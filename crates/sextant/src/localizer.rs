@@ -353,7 +353,8 @@ pub struct SensorResetConfig {
     /// (simulated Monza with unmapped obstacles at 8 m/s) reported a rival cluster 78 m
     /// away on the next scans while the tracked cloud was 5 mm from the truth (measured
     /// while the estimate's own place was still re-seeded: 0.1 and 0.25 still jumped
-    /// 0.5–6 m there). The kidnap experiments keep their rates with 0.5 (issue 6 note).
+    /// 0.5–6 m there). With 0.5 the kidnap experiments stay at 0.90 or more on the five
+    /// acceptance maps (Levine 0.95 → 0.90; issue 6 note).
     pub tracked_mass: f64,
     /// Hypotheses nearer the estimate than this (and 0.3 rad) are the estimate's own
     /// place, metres. By default 1.
