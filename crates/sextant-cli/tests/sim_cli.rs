@@ -302,26 +302,42 @@ fn spielberg_with_its_centerline_and_raceline() {
 /// weight and the run stays within 0.25 m (0.13 m measured) throughout.
 #[test]
 fn a_false_sensor_reset_keeps_the_tracked_pose() {
-    let Some(dir) = shared_track("Budapest") else {
+    false_reset_stays_on_track("Budapest", "2", "6");
+}
+
+/// Another false alarm, on IMS's raceline (seed 2, while the vehicle still stands): the
+/// reset's blobs along the straight touch the tracked cloud and make one cluster 10 m
+/// long, whose plain mean sat 0.85 m along the track at 1.25 s (main before the mean
+/// shift of `sextant::cluster`); its densest part is the tracked cloud (0.024 m measured).
+#[test]
+fn a_reset_chain_touching_the_tracked_cloud_does_not_drag_the_estimate() {
+    false_reset_stays_on_track("IMS", "2", "2");
+}
+
+/// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
+/// localizes it from the sequence's start: the run must trigger a sensor reset and stay
+/// within 0.25 m of the truth throughout.
+fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str) {
+    let Some(dir) = shared_track(track) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
-    let yaml = dir.join("Budapest_map.yaml");
+    let yaml = dir.join(format!("{track}_map.yaml"));
     let sim = tmp.path().join("sim");
     ok(&[
         "simulate",
         "--map",
         s(&yaml),
         "--path",
-        s(&dir.join("Budapest_raceline.csv")),
+        s(&dir.join(format!("{track}_raceline.csv"))),
         "--speed",
         "8",
         "--duration",
-        "6",
+        duration,
         "--scenario",
         "obstacles",
         "--seed",
-        "2",
+        seed,
         "--out",
         s(&sim),
     ]);
@@ -347,7 +363,7 @@ fn a_false_sensor_reset_keeps_the_tracked_pose() {
     );
     let metrics = json(&out.join("metrics.json"));
     let max = metrics["max_position_error_m"].as_f64().unwrap();
-    assert!(max <= 0.25, "max position error {max} m");
+    assert!(max <= 0.25, "{track}: max position error {max} m");
 }
 
 #[test]

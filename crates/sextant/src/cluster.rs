@@ -3,8 +3,19 @@
 //!
 //! - Clusters: particles are binned (by default 0.5 m × 0.5 m × 10°, as nav2_amcl's
 //!   kd-tree leaves); occupied bins that touch (26-neighbourhood, θ wrapping) form one
-//!   cluster. Each cluster carries its weight, weighted mean (circular for θ) and its own
-//!   covariance, so the reported mean and covariance are a consistent pair.
+//!   cluster. Each cluster carries its weight, its mean and its own covariance about that
+//!   mean, so the reported mean and covariance are a consistent pair.
+//! - The mean is the weighted mean (circular for θ) when every particle of the cluster
+//!   lies within one bin size (0.5 m, 10°) of it, as a tracked cloud does. A cluster
+//!   wider than that (a chain of sensor-reset blobs along a straight that touches the
+//!   tracked cloud) reports the mean of its densest part instead: mean shift with a flat
+//!   kernel of one bin size (Comaniciu & Meer 2002, eq. 20 with a uniform kernel),
+//!   started at the heaviest bin's mean, m ← Σ_{|p − m| ≤ h} w p / Σ_{|p − m| ≤ h} w,
+//!   until the window's members stop changing. Its covariance stays the second moment of
+//!   the whole cluster about that mean, so a wide cluster still reports its spread.
+//!   Why: the plain mean of such a chain sat 0.85 m and 1.43 m along the track from a
+//!   tracked cloud that was within 1 cm of the truth (simulated IMS and Mexico City,
+//!   unmapped obstacles, seed 2).
 //! - KLD-sampling (Fox 2003, "Adapting the Sample Size in Particle Filters Through
 //!   KLD-Sampling", eq. 14): with k occupied bins, the number of samples that keeps the
 //!   K-L divergence below ε with probability 1 − δ is
@@ -73,6 +84,12 @@ pub struct Cluster {
 
 /// Weighted mean and covariance of a subset of poses (`None` if the weights vanish).
 pub fn weighted_mean_cov(poses: &[Pose2], weights: &[f64]) -> Option<(Pose2, [[f64; 3]; 3])> {
+    let mean = weighted_mean(poses, weights)?;
+    Some((mean, second_moment_about(poses, weights, mean)))
+}
+
+/// Weighted mean (x, y) and circular mean heading (`None` if the weights vanish).
+fn weighted_mean(poses: &[Pose2], weights: &[f64]) -> Option<Pose2> {
     let total: f64 = weights.iter().sum();
     if !(total > 0.0) {
         return None;
@@ -86,9 +103,16 @@ pub fn weighted_mean_cov(poses: &[Pose2], weights: &[f64]) -> Option<(Pose2, [[f
             .unwrap_or(0);
         thetas[best]
     });
+    Some(Pose2::new(mx, my, mt))
+}
+
+/// Weighted second moment of (x, y, θ) about `m`, heading terms from wrapped differences
+/// (the covariance when `m` is the weighted mean). The weights must not vanish.
+fn second_moment_about(poses: &[Pose2], weights: &[f64], m: Pose2) -> [[f64; 3]; 3] {
+    let total: f64 = weights.iter().sum();
     let mut c = [[0.0; 3]; 3];
     for (p, w) in poses.iter().zip(weights) {
-        let d = [p.x - mx, p.y - my, angle_diff(p.theta, mt)];
+        let d = [p.x - m.x, p.y - m.y, angle_diff(p.theta, m.theta)];
         for r in 0..3 {
             for k in 0..3 {
                 c[r][k] += w * d[r] * d[k];
@@ -100,7 +124,53 @@ pub fn weighted_mean_cov(poses: &[Pose2], weights: &[f64]) -> Option<(Pose2, [[f
             *v /= total;
         }
     }
-    Some((Pose2::new(mx, my, mt), c))
+    c
+}
+
+/// Most mean-shift steps of [`densest_mean`]. In Euclidean space a flat kernel's window
+/// stops changing after finitely many steps (Comaniciu & Meer 2002, Theorem 1 and its
+/// remark on the Epanechnikov profile); the heading here is circular, so the cap bounds
+/// the work of a pathological set, which then reports the last step's mean.
+const MODE_MAX_STEPS: usize = 50;
+
+/// The mean of a cluster (`poses`, `weights` with a positive total) as the module doc
+/// says: the weighted mean `whole` when every pose lies within one bin size of it,
+/// otherwise the flat-kernel mean shift started at `start` (the heaviest bin's mean).
+fn densest_mean(
+    poses: &[Pose2],
+    weights: &[f64],
+    whole: Pose2,
+    start: Pose2,
+    bins: BinSize,
+) -> Pose2 {
+    let within = |p: &Pose2, m: Pose2| {
+        (p.x - m.x).hypot(p.y - m.y) <= bins.xy_m
+            && angle_diff(p.theta, m.theta).abs() <= bins.theta_rad
+    };
+    if poses.iter().all(|p| within(p, whole)) {
+        return whole;
+    }
+    let mut m = start;
+    let mut members: Vec<bool> = Vec::new();
+    for _ in 0..MODE_MAX_STEPS {
+        let now: Vec<bool> = poses.iter().map(|p| within(p, m)).collect();
+        if now == members {
+            break;
+        }
+        let (ps, ws): (Vec<Pose2>, Vec<f64>) = poses
+            .iter()
+            .zip(weights)
+            .zip(&now)
+            .filter(|(_, inside)| **inside)
+            .map(|((p, w), _)| (*p, *w))
+            .unzip();
+        match weighted_mean(&ps, &ws) {
+            Some(next) => m = next,
+            None => break,
+        }
+        members = now;
+    }
+    m
 }
 
 /// Clusters of a weighted set, heaviest first.
@@ -119,9 +189,15 @@ pub fn clusters(poses: &[Pose2], weights: &[f64], bins: BinSize) -> Vec<Cluster>
             continue;
         }
         let mut members: Vec<usize> = Vec::new();
+        // The heaviest bin (the first of equal ones in visiting order) and its weight.
+        let mut heaviest: (BinKey, f64) = (start, f64::NEG_INFINITY);
         let mut stack = vec![start];
         while let Some(b) = stack.pop() {
             members.extend(&by_bin[&b]);
+            let w: f64 = by_bin[&b].iter().map(|&i| weights[i]).sum();
+            if w > heaviest.1 {
+                heaviest = (b, w);
+            }
             for dx in -1..=1 {
                 for dy in -1..=1 {
                     for dt in -1..=1 {
@@ -137,9 +213,22 @@ pub fn clusters(poses: &[Pose2], weights: &[f64], bins: BinSize) -> Vec<Cluster>
         let ps: Vec<Pose2> = members.iter().map(|&i| poses[i]).collect();
         let ws: Vec<f64> = members.iter().map(|&i| weights[i]).collect();
         let weight: f64 = ws.iter().sum();
-        let (mean, covariance) = weighted_mean_cov(&ps, &ws)
-            .or_else(|| weighted_mean_cov(&ps, &vec![1.0; ps.len()]))
-            .expect("a cluster has at least one particle");
+        // Vanishing weights count equally.
+        let ws = if weight > 0.0 {
+            ws
+        } else {
+            vec![1.0; ps.len()]
+        };
+        let whole = weighted_mean(&ps, &ws).expect("a cluster has at least one particle");
+        let dense = &by_bin[&heaviest.0];
+        let start_ps: Vec<Pose2> = dense.iter().map(|&i| poses[i]).collect();
+        let start_ws: Vec<f64> = dense
+            .iter()
+            .map(|&i| if weight > 0.0 { weights[i] } else { 1.0 })
+            .collect();
+        let start = weighted_mean(&start_ps, &start_ws).unwrap_or(whole);
+        let mean = densest_mean(&ps, &ws, whole, start, bins);
+        let covariance = second_moment_about(&ps, &ws, mean);
         out.push((
             members[0],
             Cluster {
@@ -270,6 +359,44 @@ mod tests {
         // Var(x) over 0, 0.01, …, 0.09 = 8.25e-4.
         assert_abs_diff_eq!(c[0].covariance[0][0], 8.25e-4, epsilon = 1e-12);
         assert_abs_diff_eq!(c[1].mean.x, 5.045, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn a_chain_touching_a_tight_cloud_reports_the_cloud() {
+        // A tracked cloud of 20 particles (x = 1.000 … 1.019, weight 0.5 in all) and a
+        // chain of 22 single particles every 0.3 m from x = 1.6 to 7.9 (weight 0.5 in
+        // all): one cluster, since the chain occupies every 0.5 m bin up to the cloud's.
+        let mut poses = Vec::new();
+        let mut weights = Vec::new();
+        for i in 0..20 {
+            poses.push(Pose2::new(1.0 + 0.001 * i as f64, 1.2, 0.0));
+            weights.push(0.025);
+        }
+        for j in 0..22 {
+            poses.push(Pose2::new(1.6 + 0.3 * j as f64, 1.2, 0.0));
+            weights.push(0.5 / 22.0);
+        }
+        let c = clusters(&poses, &weights, BinSize::default());
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].count, 42);
+        assert_abs_diff_eq!(c[0].weight, 1.0, epsilon = 1e-12);
+        // The whole mean is 0.5 · 1.0095 + 0.5 · 4.75 = 2.88; the heaviest bin is the
+        // cloud's, no chain particle lies within 0.5 m of the cloud's mean 1.0095, so the
+        // mean shift stops there at once.
+        assert_abs_diff_eq!(c[0].mean.x, 1.0095, epsilon = 1e-12);
+        assert_abs_diff_eq!(c[0].mean.y, 1.2, epsilon = 1e-12);
+        // The covariance is the whole cluster's second moment about that mean:
+        // Σ w (x − 1.0095)², cloud part 0.025 Σ (0.001 i − 0.0095)² = 0.025 · 6.65e-4.
+        let chain: f64 = (0..22)
+            .map(|j| (1.6 + 0.3 * j as f64 - 1.0095_f64).powi(2) * 0.5 / 22.0)
+            .sum();
+        assert_abs_diff_eq!(
+            c[0].covariance[0][0],
+            0.025 * 6.65e-4 + chain,
+            epsilon = 1e-9
+        );
+        // About 8.8 m²: the spread is still reported.
+        assert!(c[0].covariance[0][0] > 8.0);
     }
 
     #[test]
