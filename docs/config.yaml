@@ -127,6 +127,7 @@ global:                        # global localization (--global) and re-initialis
     bin_theta_deg: 10.0
   reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
   reinit_min_lost_scans: 10    # ... and for at least this many consecutive scans
+  restart_after_s: 3.0         # start a global phase over when its estimate has explained under health.lost_fraction of the beams this long, s (null: never)
   squash: 0.025                # exponent on the scan likelihood while global, per `beams` beams (softer: aliased places survive; ray casting applies 0.1 on 61 beams)
   min_particles: 4000          # fewest particles while global
   update_min_m: 0.1            # while global, weigh a scan only after this much odometry travel, m (a robot standing still sees one scan again and again) ...

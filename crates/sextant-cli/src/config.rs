@@ -751,6 +751,9 @@ pub struct GlobalSection {
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
     pub reinit_min_lost_scans: usize,
+    /// Start a global phase over when its estimate has explained too little this long, s;
+    /// `null` never. Default 3.
+    pub restart_after_s: Option<f64>,
     /// Squash exponent while global. Default 0.025.
     pub squash: f64,
     /// Fewest particles while global. Default 4000.
@@ -919,6 +922,7 @@ impl Default for GlobalSection {
             kld: KldSection::from_core(g.kld, true),
             reinit_after_lost_s: g.reinit_after_lost_s,
             reinit_min_lost_scans: g.reinit_min_lost_scans,
+            restart_after_s: g.restart_after_s,
             squash: g.squash,
             min_particles: g.min_particles,
             beams: g.beams,
@@ -1214,6 +1218,7 @@ impl ConfigFile {
                 kld: self.global.kld.to_core(),
                 reinit_after_lost_s: self.global.reinit_after_lost_s,
                 reinit_min_lost_scans: self.global.reinit_min_lost_scans,
+                restart_after_s: self.global.restart_after_s,
                 squash: self.global.squash,
                 min_particles: self.global.min_particles,
                 beams: self.global.beams,

@@ -218,6 +218,14 @@ pub struct GlobalConfig {
     /// rate (a CARMEN log's one scan per second) one bad scan must not throw away a good
     /// track; at 40 Hz the time rule decides.
     pub reinit_min_lost_scans: usize,
+    /// Start the global phase over (a fresh uniform draw, seeded from the next scan) when
+    /// its estimate has explained less than `health.lost_fraction` of the beams (smoothed)
+    /// for this long, seconds. By default 3; `None` never. `lost` is not reported while
+    /// global, and sensor resets are off, so without this a phase whose particles all sit
+    /// where nothing fits would never end (the f1tenth_gym Spielberg bag, `localize
+    /// --global` with an experimental build: 35 s so, 100 m off, after a wrong cloud
+    /// faded).
+    pub restart_after_s: Option<f64>,
     /// Squash exponent while global, on the [`GlobalConfig::beams`] beams of the field; the
     /// ray-cast weighing (the default) applies it with the same strength per beam,
     /// `squash × beams / filter.beams`. By default 0.025 (0.1 per 61 beams): one scan must
@@ -436,6 +444,7 @@ impl Default for GlobalConfig {
             },
             reinit_after_lost_s: Some(0.5),
             reinit_min_lost_scans: 10,
+            restart_after_s: Some(3.0),
             squash: 0.025,
             min_particles: 4000,
             beams: Some(241),
@@ -516,6 +525,8 @@ pub struct EventCounters {
     /// Scans not weighed while global because the robot had not moved enough
     /// ([`GlobalConfig::update_min_m`]).
     pub global_held: u64,
+    /// Global phases started over because nothing fitted ([`GlobalConfig::restart_after_s`]).
+    pub global_restarts: u64,
     /// Sensor-reset searches run on suspicious scans ([`SensorResetConfig`]).
     pub reset_searches: u64,
     /// Sensor resets: particles added where the scan-matching search explained a scan
@@ -681,6 +692,9 @@ pub struct Localizer {
     global_motion: Option<(f64, f64)>,
     /// This scan is weighed with the global field ([`GlobalConfig::ray_cast_below`]).
     global_weighs_field: bool,
+    /// Since when this global phase's estimate has explained too little
+    /// ([`GlobalConfig::restart_after_s`]).
+    dead_since: Option<Stamp>,
     /// When the sensor-reset search last ran, and how many in a row found nothing.
     last_reset_search: Option<Stamp>,
     fruitless_searches: u32,
@@ -719,6 +733,13 @@ impl Localizer {
         }
         if config.filter.beams == 0 {
             return bad("filter.beams", "must be > 0");
+        }
+        if config
+            .global
+            .restart_after_s
+            .is_some_and(|t| !(t.is_finite() && t >= 0.0))
+        {
+            return bad("global.restart_after_s", "must be finite and >= 0");
         }
         if !(config.global.update_min_m >= 0.0 && config.global.update_min_m.is_finite()) {
             return bad("global.update_min_m", "must be finite and >= 0");
@@ -834,6 +855,7 @@ impl Localizer {
             seed_pending: false,
             global_motion: None,
             global_weighs_field: false,
+            dead_since: None,
             last_reset_search: None,
             fruitless_searches: 0,
             recent_fit: None,
@@ -1187,6 +1209,7 @@ impl Localizer {
         self.last_health = None;
         self.lost_since = None;
         self.lost_scans = 0;
+        self.dead_since = None;
         self.reported = None;
         self.outweighed_scans = 0;
         self.recent_fit = None;
@@ -1732,6 +1755,22 @@ impl Localizer {
 
     /// Tracks sustained `lost`; re-initialises globally when it lasts. Returns whether it did.
     fn check_lost(&mut self, stamp: Stamp, health: Health) -> bool {
+        if self.global_phase {
+            // NaN (no beam to judge by) is not evidence either way.
+            if !(health.smoothed_fraction < self.config.health.lost_fraction) {
+                self.dead_since = None;
+                return false;
+            }
+            let since = *self.dead_since.get_or_insert(stamp);
+            return match self.config.global.restart_after_s {
+                Some(after) if stamp >= since && stamp.secs_since(since) >= after => {
+                    self.counters.global_restarts += 1;
+                    self.initialize_global(stamp);
+                    true
+                }
+                _ => false,
+            };
+        }
         if health.state != HealthState::Lost {
             self.lost_since = None;
             self.lost_scans = 0;

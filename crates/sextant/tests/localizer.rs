@@ -592,6 +592,52 @@ fn global_localization_converges_and_shrinks() {
 }
 
 #[test]
+fn a_global_phase_where_nothing_fits_starts_over() {
+    // For the first 4.5 s every beam reads a random range in [0.5, 8) m: no pose of the
+    // room explains that, the estimate explains under `health.lost_fraction` of the
+    // beams, and `lost` is not reported while global. With `restart_after_s` = 3 the
+    // phase starts over 3 s after the first such scan (a fresh uniform draw, seeded from
+    // the next scan), and again if a restart still sees only the box; once the real scans
+    // come back, it converges. Without it, no restart.
+    let mut s = make_stream(20.0, Pose2::IDENTITY, 4);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let noise = rand_distr::Uniform::new(0.5_f32, 8.0).unwrap();
+    for scan in s.scans.iter_mut().filter(|c| c.stamp.as_secs_f64() < 4.5) {
+        scan.ranges_m
+            .iter_mut()
+            .for_each(|r| *r = noise.sample(&mut rng));
+    }
+    let run = |restart_after_s: Option<f64>| {
+        let mut config = global_config(8000);
+        config.global.restart_after_s = restart_after_s;
+        let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+        loc.initialize_global(Stamp(0));
+        let results = run_sequential(&mut loc, &s);
+        (results, loc.counters().global_restarts)
+    };
+    let (results, restarts) = run(Some(3.0));
+    assert!(restarts >= 1, "the dead phase started over");
+    let first = results
+        .iter()
+        .find(|r| r.report.reinitialized)
+        .expect("a scan reports the restart");
+    let t = first.stamp.as_secs_f64();
+    assert!(
+        (3.0..3.5).contains(&t),
+        "3 s after the first scan of the box (the first scans are held until the robot moves): {t} s"
+    );
+    assert!(first.report.global);
+    let errs = errors(&results, &s);
+    let c = converged_after(&errs).expect("converges once the real scans are back");
+    assert!(errs[c].0 >= 4.5);
+    assert!(!results.last().unwrap().report.global, "the phase ended");
+
+    let (results, restarts) = run(None);
+    assert_eq!(restarts, 0);
+    assert!(results.iter().all(|r| !r.report.reinitialized));
+}
+
+#[test]
 fn the_global_phase_ends_when_one_cluster_holds_the_weight() {
     // The phase ends right after the first scan whose best cluster holds
     // `exit_cluster_weight` of the weight and either is `converged` or explains the scan

@@ -341,7 +341,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "scan_time_backwards": c.scan_time_backwards, "extrapolated": c.extrapolated,
             "odometry_stale": c.odometry_stale, "no_odometry": c.no_odometry,
             "skipped_scans": c.skipped_scans, "reset_searches": c.reset_searches,
-            "sensor_resets": c.sensor_resets,
+            "sensor_resets": c.sensor_resets, "global_restarts": c.global_restarts,
             "informative_beams": c.informative_beams,
             "global_held": c.global_held,
         },
