@@ -148,6 +148,19 @@ global:                        # global localization (--global) and re-initialis
     uniform_fraction: 0.1      # share of the global particles still drawn uniformly
     sigma_xy_m: 0.1            # particles around each hypothesis: sigma in x and y, m
     sigma_yaw_deg: 2.0         # ... and in heading, degrees
+  refine:                      # while global, match the heaviest clusters against the scan (needs search.enabled, whose field it scores on)
+    enabled: true              # every interval_s, each cluster's mean: a local grid search; a better pose takes part of the cluster's weight
+    interval_s: 0.5            # seconds of global phase between two refinements (the first after the seeding scan)
+    clusters: 16               # heaviest clusters refined ...
+    min_weight: 0.01           # ... of those holding at least this share of the weight
+    window_m: 1.2              # window half-width in x and y, m ...
+    step_m: 0.1                # ... on this grid step, m
+    window_deg: 6.0            # window half-width in heading, degrees ...
+    step_deg: 2.0              # ... on this step, degrees
+    beams: 120                 # beams scored (evenly spaced)
+    margin_per_beam: 0.02      # the best pose must beat the mean by this many nats per used beam (no move along a featureless straight)
+    mass: 0.2                  # share of the cluster's weight moved to the best pose, in [0, 1]
+    particles: 200             # particles drawn there (global.search sigmas)
   reset:                       # sensor resetting while tracking (needs search.enabled)
     enabled: true              # the search runs beside the filter (apply_after_s), so tracking and the live node go on meanwhile
     trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)

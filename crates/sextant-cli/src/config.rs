@@ -15,7 +15,7 @@ use sextant::filter::{FilterConfig, KldConfig};
 use sextant::global_search::GlobalSearchConfig;
 use sextant::health::HealthConfig;
 use sextant::localizer::{
-    GlobalConfig, LocalizerConfig, RecoveryConfig, SensorModel, SensorResetConfig,
+    GlobalConfig, LocalizerConfig, RecoveryConfig, RefineConfig, SensorModel, SensorResetConfig,
 };
 use sextant::models::{
     HitDensity, LikelihoodFieldParams, MotionModel, NoiseScaling, OdomAlphas, OdomDeltaParams,
@@ -779,8 +779,80 @@ pub struct GlobalSection {
     pub ray_cast_below: usize,
     /// Seed from a scan-matching search of the first scan (`sextant::global_search`).
     pub search: SearchSection,
+    /// Cluster refinement while global (`sextant::localizer::RefineConfig`).
+    pub refine: RefineSection,
     /// Sensor resetting while tracking (`sextant::localizer::SensorResetConfig`).
     pub reset: ResetSection,
+}
+
+/// `global.refine:` (see `sextant::localizer::RefineConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineSection {
+    /// Default true (needs `global.search.enabled`).
+    pub enabled: bool,
+    /// Seconds of global phase between two refinements. Default 0.5.
+    pub interval_s: f64,
+    /// Heaviest clusters refined. Default 16.
+    pub clusters: usize,
+    /// ... of those holding at least this share of the weight. Default 0.01.
+    pub min_weight: f64,
+    /// Half-width of the window in x and y, m. Default 1.2.
+    pub window_m: f64,
+    /// Grid step in x and y, m. Default 0.1.
+    pub step_m: f64,
+    /// Half-width of the window in heading, degrees. Default 6.
+    pub window_deg: f64,
+    /// Heading step, degrees. Default 2.
+    pub step_deg: f64,
+    /// Beams scored. Default 120.
+    pub beams: usize,
+    /// The best pose must beat the cluster mean by this much per used beam, nats.
+    /// Default 0.02.
+    pub margin_per_beam: f64,
+    /// Share of a refined cluster's weight moved to its best pose. Default 0.2.
+    pub mass: f64,
+    /// Particles drawn around each refined pose. Default 200.
+    pub particles: usize,
+}
+
+impl Default for RefineSection {
+    fn default() -> Self {
+        let g = GlobalConfig::default();
+        let c = g.refine.unwrap_or_default();
+        Self {
+            enabled: g.refine.is_some(),
+            interval_s: c.interval_s,
+            clusters: c.clusters,
+            min_weight: c.min_weight,
+            window_m: c.window_m,
+            step_m: c.step_m,
+            window_deg: degrees_of(c.window_rad),
+            step_deg: degrees_of(c.step_rad),
+            beams: c.beams,
+            margin_per_beam: c.margin_per_beam,
+            mass: c.mass,
+            particles: c.particles,
+        }
+    }
+}
+
+impl RefineSection {
+    fn to_core(&self) -> Option<RefineConfig> {
+        self.enabled.then_some(RefineConfig {
+            interval_s: self.interval_s,
+            clusters: self.clusters,
+            min_weight: self.min_weight,
+            window_m: self.window_m,
+            step_m: self.step_m,
+            window_rad: self.window_deg.to_radians(),
+            step_rad: self.step_deg.to_radians(),
+            beams: self.beams,
+            margin_per_beam: self.margin_per_beam,
+            mass: self.mass,
+            particles: self.particles,
+        })
+    }
 }
 
 /// `global.reset:` (see `sextant::localizer::SensorResetConfig`).
@@ -932,6 +1004,7 @@ impl Default for GlobalSection {
             likelihood_field: g.likelihood_field.is_some(),
             ray_cast_below: g.ray_cast_below,
             search: SearchSection::default(),
+            refine: RefineSection::default(),
             reset: ResetSection::default(),
         }
     }
@@ -1228,6 +1301,7 @@ impl ConfigFile {
                 likelihood_field: self.global.likelihood_field.then_some(field),
                 ray_cast_below: self.global.ray_cast_below,
                 search: self.global.search.to_core(),
+                refine: self.global.refine.to_core(),
                 reset: self.global.reset.enabled.then_some(SensorResetConfig {
                     trigger_ratio: self.global.reset.trigger_ratio,
                     drop_per_beam: self.global.reset.drop_per_beam,

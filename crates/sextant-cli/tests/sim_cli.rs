@@ -314,6 +314,49 @@ fn a_reset_chain_touching_the_tracked_cloud_does_not_drag_the_estimate() {
     false_reset_stays_on_track("IMS", "2", "2");
 }
 
+/// A global start on Monza (`experiment global`, seed 74): without cluster refinement the
+/// filter converges only after 5.35 s, past issue 6's 5 s; matching the heaviest clusters
+/// against the scan every 0.5 s (the default) converges after 2.7 s.
+#[test]
+fn cluster_refinement_converges_sooner_on_a_race_track() {
+    let Some(dir) = shared_track("Monza") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = dir.join("Monza_map.yaml");
+    let off = tmp.path().join("no_refine.yaml");
+    std::fs::write(&off, "global:\n  refine:\n    enabled: false\n").unwrap();
+    let converged_after = |config: Option<&Path>, name: &str| {
+        let out = tmp.path().join(format!("{name}.json"));
+        let mut args = vec![
+            "experiment",
+            "global",
+            "--map",
+            s(&yaml),
+            "--runs",
+            "1",
+            "--seed",
+            "74",
+            "--json",
+            s(&out),
+        ];
+        if let Some(c) = config {
+            args.extend(["--config", s(c)]);
+        }
+        ok(&args);
+        json(&out)["per_run"][0]["converged_after_s"]
+            .as_f64()
+            .unwrap_or(f64::INFINITY)
+    };
+    let with = converged_after(None, "refine");
+    let without = converged_after(Some(&off), "no_refine");
+    assert!(with <= 5.0, "with refinement: converged after {with} s");
+    assert!(
+        without > with + 1.0,
+        "the run must still need the refinement to test it: {without} s without, {with} s with"
+    );
+}
+
 /// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
 /// localizes it from the sequence's start: the run must trigger a sensor reset and stay
 /// within 0.25 m of the truth throughout.

@@ -537,6 +537,39 @@ impl ParticleFilter {
         normalise_log(&mut self.set.log_weight);
     }
 
+    /// `n_each` particles drawn around each centre (Gaussian, standard deviations
+    /// `sigma`), each centre's particles sharing equally the share of the total weight
+    /// given with it; the current ones keep the rest ([`ParticleFilter::add_set`]; the
+    /// shares are capped at 1 in all; a centre with a share that is not positive and
+    /// finite is left out). Returns how many were added.
+    pub fn add_around(
+        &mut self,
+        centres: &[(Pose2, f64)],
+        sigma: [f64; 3],
+        n_each: usize,
+    ) -> usize {
+        let given = || centres.iter().filter(|c| c.1 > 0.0 && c.1.is_finite());
+        let total: f64 = given().map(|c| c.1).sum();
+        if n_each == 0 || self.set.is_empty() || !(total > 0.0) {
+            return 0;
+        }
+        let mut add = ParticleSet::default();
+        for &(c, m) in given() {
+            let lw = (m / n_each as f64).ln();
+            for _ in 0..n_each {
+                let [a, b, t] = normal3(&mut self.rng);
+                add.x.push(c.x + a * sigma[0]);
+                add.y.push(c.y + b * sigma[1]);
+                add.theta.push(wrap_angle(c.theta + t * sigma[2]));
+                add.log_weight.push(lw);
+            }
+        }
+        normalise_log(&mut add.log_weight);
+        let n = add.len();
+        self.add_set(&add, total.min(1.0));
+        n
+    }
+
     /// Clusters of the current weighted set, heaviest first.
     pub fn clusters(&self, bins: BinSize) -> Vec<Cluster> {
         clusters(&self.set.poses(), &self.set.weights(), bins)
@@ -624,6 +657,61 @@ mod tests {
         assert_abs_diff_eq!(e.covariance[1][1], 4.0, epsilon = 1e-12);
         assert_abs_diff_eq!(e.covariance[0][1], 2.0, epsilon = 1e-12);
         assert_abs_diff_eq!(e.covariance[2][2], 0.01, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn particles_around_centres_carry_the_centres_shares() {
+        // Two current particles, 1/2 each; two centres taking 0.1 and 0.3 of the weight
+        // with 5 particles each, σ = 0: 0.02 and 0.06 per added particle, 0.3 each for
+        // the current ones.
+        let mut f = ParticleFilter::new(FilterConfig::default(), 1);
+        f.set_poses(&[Pose2::new(0.0, 0.0, 0.0), Pose2::new(5.0, 0.0, 1.0)]);
+        let centres = [
+            (Pose2::new(1.0, 2.0, 0.5), 0.1),
+            (Pose2::new(-3.0, 4.0, -2.0), 0.3),
+        ];
+        assert_eq!(f.add_around(&centres, [0.0; 3], 5), 10);
+        let p = f.particles();
+        let w = p.weights();
+        assert_eq!(w.len(), 12);
+        for (i, want) in [
+            (0, 0.3),
+            (1, 0.3),
+            (2, 0.02),
+            (6, 0.02),
+            (7, 0.06),
+            (11, 0.06),
+        ] {
+            assert_abs_diff_eq!(w[i], want, epsilon = 1e-12);
+        }
+        assert_eq!(p.pose(4), centres[0].0);
+        assert_eq!(p.pose(9), centres[1].0);
+
+        // With spread: the drawn poses' sample mean and deviation match the centre and σ
+        // (500 draws: the mean within 5 σ/√500 of the centre).
+        let mut g = ParticleFilter::new(FilterConfig::default(), 7);
+        g.set_poses(&[Pose2::new(0.0, 0.0, 0.0)]);
+        let c = Pose2::new(10.0, -2.0, 3.0);
+        assert_eq!(g.add_around(&[(c, 0.5)], [0.2, 0.1, 0.05], 500), 500);
+        let q = g.particles();
+        let xs: Vec<f64> = (1..=500).map(|i| q.pose(i).x).collect();
+        let ys: Vec<f64> = (1..=500).map(|i| q.pose(i).y).collect();
+        let ts: Vec<f64> = (1..=500)
+            .map(|i| angle_diff(q.pose(i).theta, c.theta))
+            .collect();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let tol = 5.0 / 500f64.sqrt();
+        assert_abs_diff_eq!(mean(&xs), c.x, epsilon = 0.2 * tol);
+        assert_abs_diff_eq!(mean(&ys), c.y, epsilon = 0.1 * tol);
+        assert_abs_diff_eq!(mean(&ts), 0.0, epsilon = 0.05 * tol);
+        assert!(q.pose(1).theta.abs() <= PI, "headings are wrapped");
+
+        // Nothing to add, or no mass: nothing changes.
+        let before = f.particles().clone();
+        assert_eq!(f.add_around(&[], [0.0; 3], 5), 0);
+        assert_eq!(f.add_around(&centres, [0.0; 3], 0), 0);
+        assert_eq!(f.add_around(&[(Pose2::IDENTITY, 0.0)], [0.0; 3], 5), 0);
+        assert_eq!(f.particles(), &before);
     }
 
     #[test]

@@ -296,6 +296,10 @@ pub struct GlobalConfig {
     /// ([`crate::global_search`]) instead of a uniform draw. By default on. `None`: the
     /// uniform draw.
     pub search: Option<GlobalSearchConfig>,
+    /// Refinement of the heaviest clusters by a local scan match while global
+    /// ([`RefineConfig`]). By default on (it needs `search`, whose field it scores on).
+    /// `None`: off.
+    pub refine: Option<RefineConfig>,
     /// Sensor resetting while tracking: when the scan looks suspicious, search the map
     /// for poses that explain it clearly better than the estimate and go global from
     /// there. By default on. The search runs beside the filter
@@ -303,6 +307,136 @@ pub struct GlobalConfig {
     /// awaited 0.25 s later, which on two cores is mostly before it is done, so the live
     /// node (`sextant-ros`) still turns it off. `None`: off.
     pub reset: Option<SensorResetConfig>,
+}
+
+/// Cluster refinement while global: every `interval_s` of a global phase, the mean of
+/// each of the `clusters` heaviest clusters (those holding at least `min_weight`) is
+/// matched against the current scan by a local correlative search (Olson 2009, "Real-time
+/// correlative scan matching": every pose of a grid of `step_m` over ±`window_m` in x and
+/// y and `step_rad` over ±`window_rad` in heading, scored on `beams` evenly spaced beams
+/// of the likelihood field of [`crate::global_search`]). Where the best pose beats the
+/// mean by more than `margin_per_beam` nats per used beam, `particles` particles are drawn
+/// around it (the search's `sigma`) carrying the share `mass` of that cluster's weight
+/// ([`crate::filter::ParticleFilter::add_around`]).
+///
+/// Why: on a race-track straight the first scan fixes the heading and the distance to the
+/// walls but not the place along the track, so the seeded start's hypotheses sit at a
+/// few offsets along the straight (about 1.9 m apart on Monza) and the truth often has
+/// none. When a corner comes into range, the cloud nearest the truth is a metre off and
+/// fits worse than a mirror-image cloud (heading flipped, driving the other way), which
+/// takes the weight and ends the phase on the wrong place; the match moves part of the
+/// first cloud onto the truth on the scan that shows the corner. The refined particles
+/// take part of their own cluster's weight, so a refinement does not by itself change
+/// the clusters' shares; the following scans do, judging each cluster at its
+/// best-fitting pose.
+///
+/// Measured (issue 6 notes): global runs converged within 5 s, seeds 0–149, Monza 140 →
+/// 145, Levine 141 → 139, Spielberg and Silverstone 50 of 50 (seeds 0–49) either way;
+/// `localize --global` on the f1tenth_gym Spielberg bag, seeds 0–4: 2.8, 2.6, 5.1, 2.7,
+/// 2.8 s against 2.6, 2.6, 7.6, 2.65, 5.65 s. (Mixture MCL's dual samples, drawn from a
+/// global search of the current scan and weighted by the set's density, could put weight
+/// where the past scans had put little: on that bag they took 3.0–10.9 s.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineConfig {
+    /// Seconds of global phase between two refinements (the first one after the seeding
+    /// scan). By default 0.5.
+    pub interval_s: f64,
+    /// Heaviest clusters refined. By default 16.
+    pub clusters: usize,
+    /// ... of those holding at least this share of the weight. By default 0.01.
+    pub min_weight: f64,
+    /// Half-width of the search window in x and y, metres. By default 1.2.
+    pub window_m: f64,
+    /// Grid step in x and y, metres. By default 0.1.
+    pub step_m: f64,
+    /// Half-width of the window in heading, radians. By default 6°.
+    pub window_rad: f64,
+    /// Heading step, radians. By default 2°.
+    pub step_rad: f64,
+    /// Beams scored (evenly spaced among the scan's). By default 120.
+    pub beams: usize,
+    /// The best pose must beat the cluster mean by this much per used beam, nats. By
+    /// default 0.02: on a featureless straight the match has no peak, and a cluster must
+    /// not be moved along it by the noise of one scan.
+    pub margin_per_beam: f64,
+    /// Share of a refined cluster's weight moved to its best pose, in [0, 1]. By default
+    /// 0.2.
+    pub mass: f64,
+    /// Particles drawn around each refined pose. By default 200.
+    pub particles: usize,
+}
+
+impl Default for RefineConfig {
+    fn default() -> Self {
+        Self {
+            interval_s: 0.5,
+            clusters: 16,
+            min_weight: 0.01,
+            window_m: 1.2,
+            step_m: 0.1,
+            window_rad: 6.0_f64.to_radians(),
+            step_rad: 2.0_f64.to_radians(),
+            beams: 120,
+            margin_per_beam: 0.02,
+            mass: 0.2,
+            particles: 200,
+        }
+    }
+}
+
+impl RefineConfig {
+    /// The first parameter out of range, as (name, rule).
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        [
+            (
+                "interval_s",
+                "finite and > 0",
+                ok(self.interval_s) && self.interval_s > 0.0,
+            ),
+            ("clusters", "<= 256", self.clusters <= 256),
+            (
+                "min_weight",
+                "in [0, 1]",
+                ok(self.min_weight) && self.min_weight <= 1.0,
+            ),
+            // At most 201 grid steps either side: a window too fine for its width would
+            // make one refinement cost seconds.
+            (
+                "window_m",
+                "finite, >= 0 and <= 200 × step_m",
+                ok(self.window_m) && self.window_m <= 200.0 * self.step_m,
+            ),
+            (
+                "step_m",
+                "finite and > 0",
+                ok(self.step_m) && self.step_m > 0.0,
+            ),
+            (
+                "window_rad",
+                "finite, >= 0, <= π and <= 200 × step_rad",
+                ok(self.window_rad)
+                    && self.window_rad <= std::f64::consts::PI
+                    && self.window_rad <= 200.0 * self.step_rad,
+            ),
+            (
+                "step_rad",
+                "finite and > 0",
+                ok(self.step_rad) && self.step_rad > 0.0,
+            ),
+            ("beams", "> 0", self.beams > 0),
+            (
+                "margin_per_beam",
+                "finite and >= 0",
+                ok(self.margin_per_beam),
+            ),
+            ("mass", "in [0, 1]", ok(self.mass) && self.mass <= 1.0),
+            ("particles", "<= 100000", self.particles <= 100_000),
+        ]
+        .into_iter()
+        .find(|c| !c.2)
+        .map(|(n, r, _)| (n, r))
+    }
 }
 
 /// Sensor resetting (Lenser & Veloso 2000; the sensor-drawn particles of Mixture MCL,
@@ -454,6 +588,7 @@ impl Default for GlobalConfig {
             likelihood_field: None,
             ray_cast_below: 10_000,
             search: Some(GlobalSearchConfig::default()),
+            refine: Some(RefineConfig::default()),
             reset: Some(SensorResetConfig::default()),
         }
     }
@@ -525,6 +660,10 @@ pub struct EventCounters {
     /// Scans not weighed while global because the robot had not moved enough
     /// ([`GlobalConfig::update_min_m`]).
     pub global_held: u64,
+    /// Cluster refinements run while global ([`RefineConfig`]).
+    pub refinements: u64,
+    /// Clusters moved by them (a better pose found), summed over the refinements.
+    pub refined_clusters: u64,
     /// Global phases started over because nothing fitted ([`GlobalConfig::restart_after_s`]).
     pub global_restarts: u64,
     /// Sensor-reset searches run on suspicious scans ([`SensorResetConfig`]).
@@ -692,6 +831,8 @@ pub struct Localizer {
     global_motion: Option<(f64, f64)>,
     /// This scan is weighed with the global field ([`GlobalConfig::ray_cast_below`]).
     global_weighs_field: bool,
+    /// When this global phase's clusters were last refined (or the phase was seeded).
+    last_refine: Option<Stamp>,
     /// Since when this global phase's estimate has explained too little
     /// ([`GlobalConfig::restart_after_s`]).
     dead_since: Option<Stamp>,
@@ -769,6 +910,12 @@ impl Localizer {
         }
         if let Some(Err((field, reason))) = config.odom_scale.map(|c| c.validate()) {
             return bad(field, reason);
+        }
+        if let Some((field, rule)) = config.global.refine.and_then(|c| c.invalid()) {
+            return Err(LocalizerError::Config {
+                field: "global.refine",
+                reason: format!("`{field}` must be {rule}"),
+            });
         }
         if let Some((field, rule)) = config.global.reset.and_then(|c| c.invalid()) {
             return Err(LocalizerError::Config {
@@ -855,6 +1002,7 @@ impl Localizer {
             seed_pending: false,
             global_motion: None,
             global_weighs_field: false,
+            last_refine: None,
             dead_since: None,
             last_reset_search: None,
             fruitless_searches: 0,
@@ -1154,6 +1302,80 @@ impl Localizer {
         ResetStep::Reset
     }
 
+    /// While global, every [`RefineConfig::interval_s`]: the heaviest clusters matched
+    /// against the current scan. True when particles were added.
+    fn refine_clusters(&mut self, stamp: Stamp) -> bool {
+        let Some(rc) = self.config.global.refine else {
+            return false;
+        };
+        let Some(t) = self.last_refine.filter(|&t| stamp >= t) else {
+            // The phase's first update (its seeding scan), or the clock went back.
+            self.last_refine = Some(stamp);
+            return false;
+        };
+        if stamp.secs_since(t) < rc.interval_s {
+            return false;
+        }
+        self.last_refine = Some(stamp);
+        self.ensure_search();
+        let Some((search, field)) = self.search.clone() else {
+            return false;
+        };
+        let stride = self.angles.len().div_ceil(rc.beams).max(1);
+        let angles: Vec<f64> = self.angles.iter().step_by(stride).copied().collect();
+        let ranges: Vec<f32> = self
+            .measured_m
+            .iter()
+            .step_by(stride)
+            .map(|&r| r as f32)
+            .collect();
+        let used = ranges.iter().filter(|&&r| field.beam_used(r)).count();
+        if used == 0 {
+            return false;
+        }
+        self.counters.refinements += 1;
+        let base_from_laser = self.config.base_from_laser;
+        let score = |p: Pose2| field.log_likelihood(p.compose(base_from_laser), &angles, &ranges);
+        let n_xy = (rc.window_m / rc.step_m).round() as i64;
+        let n_theta = (rc.window_rad / rc.step_rad).round() as i64;
+        let bar = rc.margin_per_beam * used as f64;
+        let clusters = self
+            .filter
+            .clusters(self.config.clustering.unwrap_or_default());
+        let centres: Vec<(Pose2, f64)> = clusters
+            .iter()
+            .take(rc.clusters)
+            .filter(|c| c.weight >= rc.min_weight && c.mean.is_finite())
+            .filter_map(|c| {
+                let m = c.mean;
+                let own = score(m);
+                let mut best = (own, m);
+                for k in -n_theta..=n_theta {
+                    let theta = crate::wrap_angle(m.theta + k as f64 * rc.step_rad);
+                    for i in -n_xy..=n_xy {
+                        for j in -n_xy..=n_xy {
+                            let p = Pose2::new(
+                                m.x + i as f64 * rc.step_m,
+                                m.y + j as f64 * rc.step_m,
+                                theta,
+                            );
+                            let v = score(p);
+                            if v > best.0 {
+                                best = (v, p);
+                            }
+                        }
+                    }
+                }
+                (best.0 > own + bar).then_some((best.1, rc.mass * c.weight))
+            })
+            .collect();
+        self.counters.refined_clusters += centres.len() as u64;
+        let added = self
+            .filter
+            .add_around(&centres, search.config().sigma, rc.particles);
+        added > 0
+    }
+
     /// Replaces the uniform global set by particles around the scan-matching hypotheses of
     /// the current beams (`global.search.uniform_fraction` of them stay uniform). Keeps
     /// the uniform set when the search finds nothing.
@@ -1215,6 +1437,7 @@ impl Localizer {
         self.recent_fit = None;
         self.recent_field_fit = None;
         self.global_motion = None;
+        self.last_refine = None;
         if let Some(s) = &mut self.odom_scale {
             s.break_window();
         }
@@ -1517,6 +1740,9 @@ impl Localizer {
             let (resampled, injected) = self.resample(report.ess, health);
             report.resampled = resampled;
             report.injected_fraction = injected;
+            if self.global_phase && self.refine_clusters(scan.stamp) {
+                report.particles = self.filter.particles().len();
+            }
             let reset =
                 self.sensor_reset(scan.stamp, &estimate, health, fit.mean_beam_log_likelihood);
             // A search is checking the estimate, or found a clearly better explanation

@@ -342,6 +342,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "odometry_stale": c.odometry_stale, "no_odometry": c.no_odometry,
             "skipped_scans": c.skipped_scans, "reset_searches": c.reset_searches,
             "sensor_resets": c.sensor_resets, "global_restarts": c.global_restarts,
+            "refinements": c.refinements, "refined_clusters": c.refined_clusters,
             "informative_beams": c.informative_beams,
             "global_held": c.global_held,
         },
