@@ -1305,6 +1305,7 @@ impl Localizer {
     /// While global, every [`RefineConfig::interval_s`]: the heaviest clusters matched
     /// against the current scan. True when particles were added.
     fn refine_clusters(&mut self, stamp: Stamp) -> bool {
+        use rayon::prelude::*;
         let Some(rc) = self.config.global.refine else {
             return false;
         };
@@ -1342,10 +1343,14 @@ impl Localizer {
         let clusters = self
             .filter
             .clusters(self.config.clustering.unwrap_or_default());
-        let centres: Vec<(Pose2, f64)> = clusters
+        let chosen: Vec<&crate::cluster::Cluster> = clusters
             .iter()
             .take(rc.clusters)
             .filter(|c| c.weight >= rc.min_weight && c.mean.is_finite())
+            .collect();
+        // One rayon task per cluster; collected in order, so the same whatever the threads.
+        let centres: Vec<(Pose2, f64)> = chosen
+            .par_iter()
             .filter_map(|c| {
                 let m = c.mean;
                 let own = score(m);
