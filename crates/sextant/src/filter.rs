@@ -688,7 +688,8 @@ mod tests {
         assert_eq!(p.pose(9), centres[1].0);
 
         // With spread: the drawn poses' sample mean and deviation match the centre and σ
-        // (500 draws: the mean within 5 σ/√500 of the centre).
+        // (500 draws: the mean within 5 σ/√500 of the centre, the deviation within
+        // 5/√(2 · 500) ≈ 16 % of σ).
         let mut g = ParticleFilter::new(FilterConfig::default(), 7);
         g.set_poses(&[Pose2::new(0.0, 0.0, 0.0)]);
         let c = Pose2::new(10.0, -2.0, 3.0);
@@ -704,7 +705,20 @@ mod tests {
         assert_abs_diff_eq!(mean(&xs), c.x, epsilon = 0.2 * tol);
         assert_abs_diff_eq!(mean(&ys), c.y, epsilon = 0.1 * tol);
         assert_abs_diff_eq!(mean(&ts), 0.0, epsilon = 0.05 * tol);
-        assert!(q.pose(1).theta.abs() <= PI, "headings are wrapped");
+        let sd = |v: &[f64]| {
+            let m = mean(v);
+            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+        };
+        let sd_tol = 5.0 / 1000f64.sqrt();
+        for (v, sigma) in [(&xs, 0.2), (&ys, 0.1), (&ts, 0.05)] {
+            assert_abs_diff_eq!(sd(v), sigma, epsilon = sd_tol * sigma);
+        }
+        // 3.0 + 0.05 N(0, 1) crosses π for about 1 draw in 400 000 at 2.8 σ; every
+        // heading is wrapped into [-π, π] whatever it is.
+        assert!(
+            (1..=500).all(|i| q.pose(i).theta.abs() <= PI),
+            "headings are wrapped"
+        );
 
         // Nothing to add, or no mass: nothing changes.
         let before = f.particles().clone();

@@ -400,8 +400,8 @@ impl RefineConfig {
                 "in [0, 1]",
                 ok(self.min_weight) && self.min_weight <= 1.0,
             ),
-            // At most 201 grid steps either side: a window too fine for its width would
-            // make one refinement cost seconds.
+            // At most 200 grid steps either side of the mean: a bound on the grid, not a
+            // budget (the defaults score 25 × 25 × 7 poses per cluster).
             (
                 "window_m",
                 "finite, >= 0 and <= 200 × step_m",
