@@ -713,8 +713,8 @@ mod tests {
         for (v, sigma) in [(&xs, 0.2), (&ys, 0.1), (&ts, 0.05)] {
             assert_abs_diff_eq!(sd(v), sigma, epsilon = sd_tol * sigma);
         }
-        // 3.0 + 0.05 N(0, 1) crosses π for about 1 draw in 400 000 at 2.8 σ; every
-        // heading is wrapped into [-π, π] whatever it is.
+        // 3.0 + 0.05 N(0, 1) crosses π when N > 2.83, about 1 draw in 430: whichever
+        // draws do, every heading is wrapped into [-π, π].
         assert!(
             (1..=500).all(|i| q.pose(i).theta.abs() <= PI),
             "headings are wrapped"
