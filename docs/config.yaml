@@ -183,8 +183,8 @@ health:
   spread_high_m: 0.6
   spread_low_rad: 0.05
   spread_high_rad: 0.3
-  cluster_low: 0.4
-  cluster_high: 0.8
+  cluster_low: 0.8             # score factor of the reported cluster's weight: 0 at this share ...
+  cluster_high: 0.97           # ... 1 at this one (converged then needs about 0.885: a 0.85 : 0.15 split is uncertain)
   converged_score: 0.5
   lost_fraction: 0.45
   smoothing: 0.3

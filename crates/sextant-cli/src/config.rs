@@ -1028,9 +1028,9 @@ pub struct HealthSection {
     pub spread_low_rad: f64,
     /// Heading spread ramp high end, rad. Default 0.3.
     pub spread_high_rad: f64,
-    /// Cluster-weight ramp low end. Default 0.4.
+    /// Cluster-weight ramp low end. Default 0.8.
     pub cluster_low: f64,
-    /// Cluster-weight ramp high end. Default 0.8.
+    /// Cluster-weight ramp high end. Default 0.97.
     pub cluster_high: f64,
     /// `converged` at or above this score. Default 0.5.
     pub converged_score: f64,

@@ -59,9 +59,17 @@ pub struct HealthConfig {
     pub spread_low_rad: f64,
     /// Heading spread ramp: 0 at or above, radians. By default 0.3.
     pub spread_high_rad: f64,
-    /// Best-cluster weight ramp: 0 at this value. By default 0.4.
+    /// Best-cluster weight ramp: 0 at this value. By default 0.8.
+    ///
+    /// With the other factors at 1, `converged` then needs the reported cluster to hold
+    /// about 0.885 of the weight: a belief split 0.85 : 0.15 between two places is
+    /// `uncertain`. (The former ramp, 0.4 to 0.8, said `converged` from 0.6 on: over
+    /// Levine's 50 global runs of seeds 0–49, 575 of 17 843 `converged` scans, 3.2 %, were
+    /// more than 0.3 m off, in 5 runs, most with the estimate in the wrong one of the two
+    /// parallel corridors and the right one holding 0.15–0.35; with this ramp 118 of
+    /// 16 334, 0.7 %, all in one run. The shared sim bags' health is unchanged.)
     pub cluster_low: f64,
-    /// Best-cluster weight ramp: 1 at this value. By default 0.8.
+    /// Best-cluster weight ramp: 1 at this value. By default 0.97.
     pub cluster_high: f64,
     /// `converged` at or above this score. By default 0.5.
     pub converged_score: f64,
@@ -81,8 +89,8 @@ impl Default for HealthConfig {
             spread_high_m: 0.6,
             spread_low_rad: 0.05,
             spread_high_rad: 0.3,
-            cluster_low: 0.4,
-            cluster_high: 0.8,
+            cluster_low: 0.8,
+            cluster_high: 0.97,
             converged_score: 0.5,
             lost_fraction: 0.45,
             smoothing: 0.3,
@@ -214,6 +222,27 @@ mod tests {
         check(0.5, 0.05, false, HealthState::Uncertain);
         check(0.95, 1.0, false, HealthState::Uncertain);
         check(f64::NAN, 0.05, false, HealthState::Lost);
+    }
+
+    #[test]
+    fn a_belief_split_between_two_places_is_uncertain() {
+        // Everything else perfect: the score is the cluster-weight ramp, (w − 0.8) / 0.17.
+        let state = |w: f64| {
+            let mut m = HealthMonitor::new(HealthConfig::default());
+            let h = m.update(
+                HealthInputs {
+                    best_cluster_weight: w,
+                    ..inputs(1.0, 0.05)
+                },
+                false,
+            );
+            (h.state, h.score)
+        };
+        assert_eq!(state(0.85).0, HealthState::Uncertain);
+        assert!((state(0.85).1 - 0.05 / 0.17).abs() < 1e-12);
+        assert_eq!(state(0.9).0, HealthState::Converged);
+        assert!((state(0.9).1 - 0.1 / 0.17).abs() < 1e-12);
+        assert_eq!(state(0.99), (HealthState::Converged, 1.0));
     }
 
     #[test]
