@@ -6,8 +6,12 @@
 //!
 //! ```text
 //! cargo run --release -p sextant-cli --example aliased_scans -- \
-//!     MAP.yaml RUN/per_scan.csv DX_M DY_M [BEAMS=1081] [FOV_DEG=270] [TOL_M=0.1]
+//!     MAP.yaml RUN/per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M=0.1] [MAX_RANGE_M]
 //! ```
+//!
+//! BEAMS, FOV_DEG and MAX_RANGE_M default to the simulator's LiDAR
+//! ([`sextant_sim::LidarConfig`]: 1080 beams over 270°, 30 m), so that the fans are the
+//! ones the runs of `sextant experiment` saw.
 //!
 //! Prints, per half second, the most beams that differed in one scan, then the first
 //! stamp at which any beam differed and the first at which at least 1 % did. A pure
@@ -16,27 +20,36 @@
 use anyhow::{Context, Result, bail};
 use sextant::geom::Point2;
 use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
+use std::io::Write;
 use std::path::Path;
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 4 {
-        bail!("usage: aliased_scans MAP.yaml per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M]");
+        bail!(
+            "usage: aliased_scans MAP.yaml per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M] [MAX_RANGE_M]"
+        );
     }
+    let lidar = sextant_sim::LidarConfig::default();
     let number = |i: usize, default: f64| -> Result<f64> {
         args.get(i).map_or(Ok(default), |s| {
             s.parse().with_context(|| format!("argument {s:?}"))
         })
     };
     let (dx, dy) = (number(2, 0.0)?, number(3, 0.0)?);
-    let beams = number(4, 1081.0)? as usize;
-    let fov = number(5, 270.0)?.to_radians();
+    let beams = number(4, lidar.num_beams as f64)? as usize;
+    let fov = number(5, lidar.fov_rad.to_degrees())?.to_radians();
     let tol = number(6, 0.1)?;
+    let max_range_m = number(7, lidar.range_max_m)?;
     if beams < 2 {
         bail!("BEAMS must be at least 2");
     }
     let map = sextant_io::map::load_map(Path::new(&args[0]))?;
-    let caster = ExactCaster::new(&map.grid, RayCastConfig::default())?;
+    let config = RayCastConfig {
+        max_range_m,
+        unknown_blocks: lidar.unknown_blocks,
+    };
+    let caster = ExactCaster::new(&map.grid, config)?;
 
     let text = std::fs::read_to_string(&args[1]).with_context(|| args[1].clone())?;
     let mut lines = text.lines();
@@ -66,6 +79,8 @@ fn main() -> Result<()> {
     }
     let [stamp, x, y, yaw, ex, ey, eyaw] = cols;
 
+    // Written, not printed: a closed pipe (`| head`) is an error, not a panic.
+    let mut out = std::io::stdout().lock();
     let (mut first_any, mut first_percent) = (None, None);
     let mut window: Option<(f64, usize)> = None;
     for line in lines {
@@ -106,20 +121,21 @@ fn main() -> Result<()> {
             Some((s, most)) if *s == slot => *most = (*most).max(differing),
             _ => {
                 if let Some((s, most)) = window {
-                    println!("{s:6.1} s  at most {most} of {beams} beams differ");
+                    writeln!(out, "{s:6.1} s  at most {most} of {beams} beams differ")?;
                 }
                 window = Some((slot, differing));
             }
         }
     }
     if let Some((s, most)) = window {
-        println!("{s:6.1} s  at most {most} of {beams} beams differ");
+        writeln!(out, "{s:6.1} s  at most {most} of {beams} beams differ")?;
     }
     let show = |t: Option<f64>| t.map_or("never".to_string(), |t| format!("{t:.3} s"));
-    println!(
+    writeln!(
+        out,
         "first scan with a beam over {tol} m apart: {}; with at least 1 % of the beams: {}",
         show(first_any),
         show(first_percent)
-    );
+    )?;
     Ok(())
 }
