@@ -1166,6 +1166,16 @@ impl ConfigFile {
 
     /// The library types.
     pub fn settings(&self) -> anyhow::Result<Settings> {
+        let sigma = &self.init_sigma;
+        for (name, v) in [
+            ("x_m", sigma.x_m),
+            ("y_m", sigma.y_m),
+            ("yaw_rad", sigma.yaw_rad),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                anyhow::bail!("config init_sigma.{name}: must be finite and >= 0, got {v}");
+            }
+        }
         let backend = Backend::from_name(&self.ray_casting.backend).ok_or_else(|| {
             let names: Vec<&str> = Backend::ALL.iter().map(|b| b.name()).collect();
             anyhow::anyhow!(

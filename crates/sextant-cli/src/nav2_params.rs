@@ -66,13 +66,15 @@ fn ros_parameters(doc: &Value) -> Option<&serde_json::Map<String, Value>> {
         .find_map(|v| v.get("ros__parameters")?.as_object())
 }
 
-/// True when `text` is a ROS 2 parameter file (a top-level node with `ros__parameters`).
+/// True when `text` is a ROS 2 parameter file (a top-level node with `ros__parameters`),
+/// or names `ros__parameters` but does not read as plain data (a `.nan`, which JSON
+/// values cannot hold): [`parse`] then says why, instead of the Sextant config reader
+/// calling the node name an unknown key.
 pub fn is_nav2(text: &str) -> bool {
-    serde_saphyr::from_str::<Value>(text)
-        .ok()
-        .as_ref()
-        .and_then(ros_parameters)
-        .is_some()
+    match serde_saphyr::from_str::<Value>(text) {
+        Ok(doc) => ros_parameters(&doc).is_some(),
+        Err(_) => text.contains("ros__parameters"),
+    }
 }
 
 /// Φ(z), the standard normal CDF (Abramowitz & Stegun 7.1.26 for erf; |error| < 1.5e-7).
@@ -157,6 +159,9 @@ pub fn parse(text: &str) -> Result<Nav2Config, String> {
     // Particle count and KLD.
     let max_p = count("max_particles")?;
     let min_p = count("min_particles")?;
+    if max_p == Some(0) {
+        return Err("nav2 parameter `max_particles`: must be at least 1".into());
+    }
     if max_p.is_some() || min_p.is_some() {
         let max_p = max_p.unwrap_or(2000).max(1);
         let min_p = min_p.unwrap_or(500).clamp(1, max_p);
@@ -588,6 +593,11 @@ mod tests {
         assert_eq!(c.settings.localizer, sextant::LocalizerConfig::default());
         assert!(c.ignored.is_empty());
         assert!(!is_nav2("filter:\n  particles: 10\n"));
+        let e = parse("amcl:\n  ros__parameters:\n    max_particles: 0\n").unwrap_err();
+        assert!(e.contains("max_particles"), "{e}");
+        let nan = "amcl:\n  ros__parameters:\n    alpha1: .nan\n";
+        assert!(is_nav2(nan));
+        assert!(parse(nan).is_err());
         let e = parse("amcl:\n  ros__parameters:\n    max_particles: many\n").unwrap_err();
         assert!(e.contains("max_particles"), "{e}");
         let e = parse("amcl:\n  ros__parameters:\n    laser_model_type: sonar\n").unwrap_err();

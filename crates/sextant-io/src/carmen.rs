@@ -23,6 +23,8 @@
 //! - **Stamps**: the laser lines' logger stamps (last field) when strictly increasing over
 //!   the whole log, else t = index × `period_s` for every laser line (index from 0, in
 //!   file order, malformed lines included), exactly as `reference.tum`.
+//! - **Beam count**: a scan whose beam count differs from the first scan's is skipped and
+//!   counted (`ReadStats::beam_count_changed`), with its reference; its odometry is kept.
 //!
 //! Two passes over the file (stamps and maximum range first), each streaming.
 //! Malformed lines are counted and skipped; a read or decompression error ends the
@@ -120,8 +122,9 @@ fn parse_laser(kind: LaserKind, fields: &[&str]) -> Option<LaserLine> {
     match kind {
         LaserKind::Front | LaserKind::Rear => {
             let n: usize = fields.get(1)?.parse().ok()?;
-            // n ranges, 6 pose values, ipc stamp, host, logger stamp.
-            if fields.len() < 2 + n + 9 || n == 0 {
+            // Keyword, n, n ranges, 6 pose values, ipc stamp, host, logger stamp: exactly,
+            // so that a wrong count cannot read ranges as the pose (or the pose as ranges).
+            if n == 0 || n.checked_add(11) != Some(fields.len()) {
                 return None;
             }
             let ranges: Option<Vec<f32>> = fields[2..2 + n]
@@ -150,13 +153,15 @@ fn parse_laser(kind: LaserKind, fields: &[&str]) -> Option<LaserLine> {
             let res = num(fields.get(4)?)?;
             let max = num(fields.get(5)?)?;
             let n: usize = fields.get(8)?.parse().ok()?;
+            // Counts are read from the line: checked, so that a huge one is a bad line.
+            let ranges_end = n.checked_add(9)?;
             let ranges: Option<Vec<f32>> = fields
-                .get(9..9 + n)?
+                .get(9..ranges_end)?
                 .iter()
                 .map(|s| s.parse::<f32>().ok())
                 .collect();
-            let m: usize = fields.get(9 + n)?.parse().ok()?;
-            let p = fields.get(10 + n + m..)?;
+            let m: usize = fields.get(ranges_end)?.parse().ok()?;
+            let p = fields.get(ranges_end.checked_add(1)?.checked_add(m)?..)?;
             if p.len() < 14 {
                 return None;
             }
@@ -270,6 +275,8 @@ pub struct CarmenReader {
     previous: Option<(Pose2, Pose2, Stamp)>,
     /// The last ODOM pose since the last laser line.
     last_odom: Option<Pose2>,
+    /// Beams of the first scan; later scans with another count are skipped (counted).
+    first_beam_count: Option<usize>,
     done: bool,
 }
 
@@ -300,6 +307,7 @@ impl CarmenReader {
             index: 0,
             previous: None,
             last_odom: None,
+            first_beam_count: None,
             done: false,
         })
     }
@@ -364,6 +372,7 @@ impl CarmenReader {
             self.malformed(stats, word);
             return Some(Ok(()));
         };
+
         let stamp = if self.synthetic {
             Stamp((index as f64 * self.period_s * 1e9).round() as i64)
         } else {
@@ -392,6 +401,16 @@ impl CarmenReader {
             speed_mps: speed,
             yaw_rate_rps: yaw_rate,
         })));
+        self.previous = Some((l.pose, odom, stamp));
+        self.last_odom = None;
+        // As for bags: a scan whose beam count differs from the first one's is skipped and
+        // counted, with its reference. Its odometry stays in the chain: the `ODOM` lines
+        // after it are relative to its pose.
+        let first = *self.first_beam_count.get_or_insert(l.ranges.len());
+        if first != l.ranges.len() {
+            stats.beam_count_changed += 1;
+            return Some(Ok(()));
+        }
         if self.corrected {
             stats.references += 1;
             out.push(SourceEvent::Reference(StampedPose {
@@ -412,8 +431,6 @@ impl CarmenReader {
             },
             ranges_m: l.ranges,
         })));
-        self.previous = Some((l.pose, odom, stamp));
-        self.last_odom = None;
         Some(Ok(()))
     }
 

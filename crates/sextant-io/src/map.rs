@@ -466,18 +466,37 @@ impl SampleScale {
     }
 }
 
+/// The most cells a map image may have: 100 million (10 000 × 10 000, 500 m square at
+/// 5 cm). The grid and its derived layers take tens of bytes per cell; a header that
+/// claims more is an error before anything is allocated.
+pub const MAX_MAP_CELLS: u64 = 100_000_000;
+
+fn check_cells(width: u32, height: u32) -> Result<(), String> {
+    let cells = u64::from(width) * u64::from(height);
+    if cells > MAX_MAP_CELLS {
+        return Err(format!(
+            "{width} x {height} pixels: more than the {MAX_MAP_CELLS} cells a map may have"
+        ));
+    }
+    Ok(())
+}
+
 /// Decodes PNG or PNM bytes.
 fn decode(bytes: &[u8]) -> Result<(image::DynamicImage, SampleScale), String> {
+    use image::ImageDecoder;
     let format = image::guess_format(bytes).map_err(|e| e.to_string())?;
     let (image, maxval) = if format == image::ImageFormat::Pnm {
         let decoder = image::codecs::pnm::PnmDecoder::new(io::Cursor::new(bytes))
             .map_err(|e| e.to_string())?;
+        let (w, h) = decoder.dimensions();
+        check_cells(w, h)?;
         let maxval = f64::from(decoder.header().maximal_sample());
         let image = image::DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
         (image, Some(maxval))
     } else {
         let image =
             image::load_from_memory_with_format(bytes, format).map_err(|e| e.to_string())?;
+        check_cells(image.width(), image.height())?;
         (image, None)
     };
     let full = match image.color().bytes_per_pixel() / image.color().channel_count() {

@@ -320,3 +320,52 @@ fn damaged_carmen_log_never_panics() {
         let _ = read(&gz_path);
     }
 }
+
+/// A raw CARMEN `FLASER` line: `n` ranges of 2 m, pose (x, 0, 0), logger stamp `t`.
+fn flaser(n: usize, x: f64, t: f64) -> String {
+    let ranges = vec!["2.0"; n].join(" ");
+    format!("FLASER {n} {ranges} {x} 0 0 {x} 0 0 {t} host {t}\n")
+}
+
+#[test]
+fn carmen_counts_bad_counts_and_beam_count_changes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("x.log");
+    let mut text = String::new();
+    text += &flaser(4, 0.0, 1.0);
+    // A count that overflows `2 + n`, and one that is one short of the ranges given (the
+    // last range would be read as the pose): both malformed, counted, skipped.
+    text += "FLASER 18446744073709551615 2.0 2.0 0.1 0 0 0.1 0 0 1.5 host 1.5\n";
+    text += &format!("FLASER 3 {}", &flaser(4, 0.2, 2.0)[9..]);
+    text += &flaser(4, 0.3, 3.0);
+    // Another beam count: skipped and counted, its odometry kept.
+    text += &flaser(5, 0.4, 4.0);
+    text += &flaser(4, 0.5, 5.0);
+    std::fs::write(&path, &text).unwrap();
+    let (rec, stats, fault) = RecordingReader::open(&path, &SourceConfig::default())
+        .unwrap()
+        .read_all();
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(stats.decode_errors, 2, "{stats:?}");
+    assert_eq!(stats.beam_count_changed, 1, "{stats:?}");
+    let scans: Vec<(i64, usize)> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Scan(s) => Some((s.stamp.0, s.ranges_m.len())),
+            _ => None,
+        })
+        .collect();
+    // A malformed laser line has no stamp to trust: every line is stamped index × 1 s.
+    assert!(stats.synthetic_stamps);
+    assert_eq!(scans, vec![(0, 4), (3_000_000_000, 4), (5_000_000_000, 4)]);
+    let odom_x: Vec<f64> = rec
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Odometry(o) => Some(o.pose.x),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(odom_x, vec![0.0, 0.3, 0.4, 0.5]);
+}

@@ -782,3 +782,17 @@ fn saved_png_uses_map_saver_values_top_row_first() {
         "{yaml}"
     );
 }
+
+#[test]
+fn a_header_claiming_too_many_cells_is_an_error_before_allocating() {
+    // A 22-byte PGM that claims 100 000 × 100 000 pixels (10^10 cells, 10 GB).
+    let dir = tempfile::tempdir().unwrap();
+    let name = write_image(dir.path(), &Img::Bytes(b"P5 100000 100000 255\n\0"));
+    let yaml_path = dir.path().join("m.yaml");
+    std::fs::write(&yaml_path, format!("image: {name}\n{}", trinary())).unwrap();
+    let err = load_map(&yaml_path).unwrap_err().to_string();
+    assert!(
+        err.contains("100000 x 100000") && err.contains("cells"),
+        "{err}"
+    );
+}

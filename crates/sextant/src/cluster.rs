@@ -53,6 +53,13 @@ impl Default for BinSize {
 pub type BinKey = (i64, i64, i64);
 
 impl BinSize {
+    /// The first size that is not finite and positive, as (name, value).
+    pub fn invalid(&self) -> Option<(&'static str, f64)> {
+        [("xy_m", self.xy_m), ("theta_rad", self.theta_rad)]
+            .into_iter()
+            .find(|&(_, v)| !(v.is_finite() && v > 0.0))
+    }
+
     /// Number of heading bins around the circle.
     pub fn theta_bins(&self) -> i64 {
         (std::f64::consts::TAU / self.theta_rad).ceil() as i64

@@ -61,6 +61,11 @@ pub enum ResampleCount {
     Kld(KldConfig),
 }
 
+/// The most particles any setting may ask for: ten million (about 0.4 GB of particle
+/// state, more with the casts), so that a mistyped count is a clear error, not an
+/// allocation failure.
+pub const MAX_PARTICLES: usize = 10_000_000;
+
 /// KLD-sampling settings (see [`crate::cluster`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KldConfig {
@@ -75,6 +80,28 @@ pub struct KldConfig {
     pub quantile_p: f64,
     /// Histogram bins. By default 0.5 m × 0.5 m × 10°.
     pub bins: BinSize,
+}
+
+impl KldConfig {
+    /// The first setting out of range, as (name, rule): counts within
+    /// 1..=[`MAX_PARTICLES`] and `min_particles <= max_particles`, ε finite and > 0,
+    /// `quantile_p` in (0, 1), bins finite and > 0.
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        let count = |n: usize| (1..=MAX_PARTICLES).contains(&n);
+        if !count(self.min_particles) {
+            Some(("min_particles", "in 1..=10000000"))
+        } else if !count(self.max_particles) || self.max_particles < self.min_particles {
+            Some(("max_particles", "in min_particles..=10000000"))
+        } else if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
+            Some(("epsilon", "finite and > 0"))
+        } else if !(self.quantile_p > 0.0 && self.quantile_p < 1.0) {
+            Some(("quantile_p", "in (0, 1)"))
+        } else if self.bins.invalid().is_some() {
+            Some(("bins", "finite and > 0"))
+        } else {
+            None
+        }
+    }
 }
 
 impl Default for KldConfig {
@@ -886,5 +913,29 @@ mod tests {
             })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn kld_settings_out_of_range_are_named() {
+        let ok = KldConfig::default();
+        assert_eq!(ok.invalid(), None);
+        let with = |f: fn(&mut KldConfig)| {
+            let mut k = ok;
+            f(&mut k);
+            k.invalid().map(|(name, _)| name)
+        };
+        assert_eq!(with(|k| k.min_particles = 0), Some("min_particles"));
+        assert_eq!(
+            with(|k| k.max_particles = MAX_PARTICLES + 1),
+            Some("max_particles")
+        );
+        assert_eq!(
+            with(|k| k.max_particles = k.min_particles - 1),
+            Some("max_particles")
+        );
+        assert_eq!(with(|k| k.epsilon = f64::NAN), Some("epsilon"));
+        assert_eq!(with(|k| k.quantile_p = 1.0), Some("quantile_p"));
+        assert_eq!(with(|k| k.bins.theta_rad = f64::NAN), Some("bins"));
+        assert_eq!(with(|k| k.bins.xy_m = 0.0), Some("bins"));
     }
 }

@@ -107,27 +107,28 @@ impl GlobalSearchConfig {
             ),
             (
                 "heading_step_rad",
-                "in (0, π/4]",
+                "in [0.1°, 45°]",
                 self.heading_step_rad,
-                self.heading_step_rad > 0.0 && self.heading_step_rad <= std::f64::consts::FRAC_PI_4,
+                self.heading_step_rad >= 0.1f64.to_radians()
+                    && self.heading_step_rad <= std::f64::consts::FRAC_PI_4,
             ),
             (
                 "max_beams",
-                "> 0",
+                "in 1..=10000000",
                 self.max_beams as f64,
-                self.max_beams > 0,
+                (1..=crate::filter::MAX_PARTICLES).contains(&self.max_beams),
             ),
             (
                 "candidates",
-                "> 0",
+                "in 1..=10000000",
                 self.candidates as f64,
-                self.candidates > 0,
+                (1..=crate::filter::MAX_PARTICLES).contains(&self.candidates),
             ),
             (
                 "hypotheses",
-                "> 0",
+                "in 1..=10000000",
                 self.hypotheses as f64,
-                self.hypotheses > 0,
+                (1..=crate::filter::MAX_PARTICLES).contains(&self.hypotheses),
             ),
             (
                 "suppress_m",

@@ -636,6 +636,16 @@ impl Default for LocalizerConfig {
     }
 }
 
+/// Odometry positions beyond this, metres, are corrupt (rejected as invalid).
+pub const MAX_ODOM_ABS_M: f64 = 1e7;
+
+/// Odometry speeds (reported, or implied by two messages) beyond this, m/s, are corrupt
+/// (a reported one) or a jump of the odometry frame (an implied one).
+pub const MAX_ODOM_SPEED_MPS: f64 = 100.0;
+
+/// Odometry yaw rates beyond this, rad/s, likewise.
+pub const MAX_ODOM_YAW_RATE_RPS: f64 = 100.0;
+
 /// Counted events of the whole run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct EventCounters {
@@ -643,8 +653,14 @@ pub struct EventCounters {
     pub odometry: u64,
     /// Odometry rejected: stamp not newer than the previous one.
     pub odometry_time_backwards: u64,
-    /// Odometry rejected: non-finite pose or twist.
+    /// Odometry rejected: a non-finite pose or twist, a position beyond
+    /// [`MAX_ODOM_ABS_M`], a speed beyond [`MAX_ODOM_SPEED_MPS`] or a yaw rate beyond
+    /// [`MAX_ODOM_YAW_RATE_RPS`].
     pub odometry_invalid: u64,
+    /// Steps between two accepted odometry messages that imply a speed or yaw rate beyond
+    /// those bounds (an odometry reset, a corrupt message): no motion is applied across
+    /// them.
+    pub odometry_jumps: u64,
     /// Scans accepted.
     pub scans: u64,
     /// Scans rejected: stamp not newer than the previous one.
@@ -869,8 +885,29 @@ impl Localizer {
                 reason: reason.to_string(),
             })
         };
-        if config.filter.particles == 0 {
-            return bad("filter.particles", "must be > 0");
+        let count = |n: usize| (1..=crate::filter::MAX_PARTICLES).contains(&n);
+        if !count(config.filter.particles) {
+            return bad("filter.particles", "must be in 1..=10000000");
+        }
+        if !count(config.global.particles) {
+            return bad("global.particles", "must be in 1..=10000000");
+        }
+        if config.global.min_particles > crate::filter::MAX_PARTICLES {
+            return bad("global.min_particles", "must be <= 10000000");
+        }
+        for (field, kld) in [("kld", config.kld), ("global.kld", Some(config.global.kld))] {
+            if let Some((name, rule)) = kld.and_then(|k| k.invalid()) {
+                return Err(LocalizerError::Config {
+                    field,
+                    reason: format!("`{name}` must be {rule}"),
+                });
+            }
+        }
+        if let Some((name, value)) = config.clustering.and_then(|b| b.invalid()) {
+            return Err(LocalizerError::Config {
+                field: "clustering",
+                reason: format!("`{name}` must be finite and > 0, got {value}"),
+            });
         }
         if config.filter.beams == 0 {
             return bad("filter.beams", "must be > 0");
@@ -1455,7 +1492,13 @@ impl Localizer {
 
     /// Takes one odometry message; returns the scans it lets through.
     pub fn push_odometry(&mut self, odom: Odometry) -> Vec<ScanResult> {
-        if !(odom.pose.is_finite() && odom.speed_mps.is_finite() && odom.yaw_rate_rps.is_finite()) {
+        // The negated comparisons also reject NaN.
+        if !(odom.pose.x.abs() <= MAX_ODOM_ABS_M
+            && odom.pose.y.abs() <= MAX_ODOM_ABS_M
+            && odom.pose.theta.is_finite()
+            && odom.speed_mps.abs() <= MAX_ODOM_SPEED_MPS
+            && odom.yaw_rate_rps.abs() <= MAX_ODOM_YAW_RATE_RPS)
+        {
             self.counters.odometry_invalid += 1;
             return Vec::new();
         }
@@ -1617,6 +1660,12 @@ impl Localizer {
                     continue;
                 }
                 let delta = a.pose.between(b.pose);
+                if delta.x.hypot(delta.y) > MAX_ODOM_SPEED_MPS * dt_s
+                    || delta.theta.abs() > MAX_ODOM_YAW_RATE_RPS * dt_s
+                {
+                    self.counters.odometry_jumps += 1;
+                    continue;
+                }
                 let step = OdomStep {
                     dt_s,
                     speed_mps: k * 0.5 * (a.speed_mps + b.speed_mps),

@@ -462,6 +462,38 @@ fn time_going_backwards_is_rejected_and_counted() {
 }
 
 #[test]
+fn absurd_odometry_is_invalid_and_a_jump_moves_nothing() {
+    let mut loc = small_localizer();
+    loc.push_odometry(odom(0.0));
+    // Corrupt values: a position of 1e300 m, a speed of 1e4 m/s, a yaw rate of 1e3 rad/s.
+    let mut far = odom(0.1);
+    far.pose.x = 1e300;
+    let mut fast = odom(0.2);
+    fast.speed_mps = 1e4;
+    let mut spin = odom(0.3);
+    spin.yaw_rate_rps = 1e3;
+    for o in [far, fast, spin] {
+        assert!(loc.push_odometry(o).is_empty());
+    }
+    assert_eq!(loc.counters().odometry_invalid, 3);
+    // A 50 m step in 0.1 s (500 m/s) is a jump: no motion across it; then 0.1 m moves.
+    let mut jumped = odom(0.4);
+    jumped.pose.x = 50.0;
+    loc.push_odometry(jumped);
+    let mut after = odom(0.5);
+    after.pose.x = 50.1;
+    loc.push_odometry(after);
+    let r = loc.push_scan(scan(0.5, vec![f32::NAN; 5]));
+    assert_eq!(r.len(), 1);
+    assert_eq!(loc.counters().odometry_jumps, 1);
+    let x = r[0].estimate.pose.x;
+    assert!(
+        (x - 6.1).abs() < 0.1,
+        "moved by the 0.1 m step only: x = {x}"
+    );
+}
+
+#[test]
 fn scan_newer_than_odometry_waits_then_interpolates() {
     let mut loc = small_localizer();
     loc.push_odometry(odom(0.0));

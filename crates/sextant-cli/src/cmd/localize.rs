@@ -102,6 +102,9 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         Some(s) => parse_triple(s, "--init-sigma")?,
         None => init_sigma,
     };
+    if init_sigma.iter().any(|&s| s < 0.0) {
+        bail!("--init-sigma: the standard deviations must be >= 0, got {init_sigma:?}");
+    }
     let start = if args.global {
         Start::Global
     } else if let Some(s) = &args.init {
@@ -206,6 +209,12 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         }
         Ok(())
     };
+    if matches!(start, Start::Global) && loc.free_space().is_empty() {
+        bail!(
+            "--global: the map {} has no free cell to spread the particles over",
+            args.map.display()
+        );
+    }
     let mut begun = false;
     for item in reader.by_ref() {
         let event = match item {
@@ -337,7 +346,8 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         },
         "localizer": {
             "odometry": c.odometry, "odometry_time_backwards": c.odometry_time_backwards,
-            "odometry_invalid": c.odometry_invalid, "scans": c.scans,
+            "odometry_invalid": c.odometry_invalid, "odometry_jumps": c.odometry_jumps,
+            "scans": c.scans,
             "scan_time_backwards": c.scan_time_backwards, "extrapolated": c.extrapolated,
             "odometry_stale": c.odometry_stale, "no_odometry": c.no_odometry,
             "skipped_scans": c.skipped_scans, "reset_searches": c.reset_searches,
@@ -372,6 +382,12 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         stats.scan_time_backwards + stats.odometry_time_backwards,
         args.out.display()
     );
+    if stats.synthetic_stamps {
+        println!(
+            "note: the log's laser stamps are not strictly increasing (or a laser line is \
+             malformed), so every scan is stamped index x source.carmen_period_s"
+        );
+    }
     Ok(())
 }
 

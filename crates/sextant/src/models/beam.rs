@@ -19,8 +19,10 @@
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[non_exhaustive]
 pub enum BeamModelError {
-    /// Width below 2.
-    #[error("table width must be at least 2, got {0}")]
+    /// Width below 2 or above [`BeamTable::MAX_WIDTH`].
+    #[error(
+        "table width (max range / table cell + 1) must be in 2..=4096, got {0}: check ray_casting.max_range_m and table_cell_m"
+    )]
     BadWidth(usize),
     /// σ_hit not finite and positive.
     #[error("sigma_hit_cells must be finite and > 0, got {0}")]
@@ -96,6 +98,9 @@ pub struct BeamTable {
 }
 
 impl BeamTable {
+    /// The widest table: 4096 cells (30 m at 0.0075 m, 200 m at 0.05 m), 192 MiB in all.
+    pub const MAX_WIDTH: usize = 4096;
+
     /// Builds the table of `width` cells of `cell_m` metres each.
     pub fn new(
         params: &BeamModelParams,
@@ -103,7 +108,7 @@ impl BeamTable {
         cell_m: f64,
     ) -> Result<Self, BeamModelError> {
         params.validate()?;
-        if width < 2 {
+        if !(2..=Self::MAX_WIDTH).contains(&width) {
             return Err(BeamModelError::BadWidth(width));
         }
         if !(cell_m.is_finite() && cell_m > 0.0) {
@@ -152,7 +157,9 @@ impl BeamTable {
 
     /// The contract's default width for a max range: round(max_range_m / cell_m) + 1.
     pub fn default_width(max_range_m: f64, cell_m: f64) -> usize {
-        (max_range_m / cell_m).round().max(1.0) as usize + 1
+        // `as` saturates (NaN to 0, ∞ to usize::MAX): out-of-range widths reach `new`,
+        // which rejects them.
+        ((max_range_m / cell_m).round().max(1.0) as usize).saturating_add(1)
     }
 
     /// W.
@@ -415,6 +422,15 @@ mod tests {
             BeamTable::new(&ok, 1, 1.0).unwrap_err(),
             BeamModelError::BadWidth(1)
         );
+        let too_wide = BeamTable::MAX_WIDTH + 1;
+        assert_eq!(
+            BeamTable::new(&ok, too_wide, 1.0).unwrap_err(),
+            BeamModelError::BadWidth(too_wide)
+        );
+        // A max range of 1e30 cells saturates instead of overflowing, and is rejected.
+        let w = BeamTable::default_width(1e30, 1.0);
+        assert_eq!(w, usize::MAX);
+        assert!(BeamTable::new(&ok, w, 1.0).is_err());
         assert!(
             BeamTable::new(
                 &BeamModelParams {
