@@ -783,10 +783,12 @@ impl RecordingReader {
                             });
                         }
                     }
+                    // Every role a topic is named for (a config may name one topic twice).
                     for (t, ty) in &topics {
-                        if let Some((_, role)) = roles.iter().find(|(n, _)| n == t)
-                            && ty != role.expected_type()
-                        {
+                        for (_, role) in roles.iter().filter(|(n, _)| n == t) {
+                            if ty == role.expected_type() {
+                                continue;
+                            }
                             return Err(RecordingError::WrongType {
                                 path: path.to_path_buf(),
                                 topic: t.clone(),

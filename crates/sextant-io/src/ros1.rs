@@ -21,6 +21,7 @@ const MAGIC: &[u8] = b"#ROSBAG V2.0\n";
 const OP_MSG_DATA: u8 = 0x02;
 const OP_BAG_HEADER: u8 = 0x03;
 const OP_CHUNK: u8 = 0x05;
+const OP_CHUNK_INFO: u8 = 0x06;
 const OP_CONNECTION: u8 = 0x07;
 /// Largest record header or decompressed chunk we accept (corrupt lengths stop here).
 const MAX_RECORD: u64 = 1 << 30;
@@ -120,8 +121,11 @@ pub struct Ros1Source {
     file_len: u64,
     connections: HashMap<u32, Connection>,
     queue: VecDeque<RawMessage>,
-    /// Where the index section starts (connection and chunk-info records).
+    /// Where the index section starts (connection and chunk-info records); `u64::MAX`
+    /// when the header's `index_pos` does not lead to one (the data is read to the end).
     index_pos: u64,
+    /// The index section read to its end, so its connections list every topic.
+    index_complete: bool,
     failed: bool,
     pending: Option<RecordingError>,
 }
@@ -164,40 +168,61 @@ impl Ros1Source {
             } else {
                 u64::MAX
             },
+            index_complete: false,
             failed: false,
             pending: None,
         };
         // Connections are listed in the index section; a truncated bag has none there
-        // and relies on the copies inside its chunks.
+        // and relies on the copies inside its chunks. An `index_pos` whose first record
+        // is not an index record (a damaged header) is not trusted: the data section is
+        // then read to the end of the file, instead of stopping early at that position.
         if me.index_pos != u64::MAX {
             let here = me.file.stream_position().map_err(io)?;
-            let _ = me.read_index_connections();
+            match me.read_index_connections() {
+                Ok(_) => me.index_complete = true,
+                Err(0) => {
+                    me.index_pos = u64::MAX;
+                    me.connections.clear();
+                }
+                Err(_) => {}
+            }
             me.file.seek(SeekFrom::Start(here)).map_err(io)?;
         }
         Ok(me)
     }
 
-    fn read_index_connections(&mut self) -> Result<(), String> {
+    /// Reads the index section's connections; `Err(records read)` when it is damaged
+    /// (a record that does not read, or is not a connection or chunk-info record).
+    fn read_index_connections(&mut self) -> Result<usize, usize> {
         self.file
             .seek(SeekFrom::Start(self.index_pos))
-            .map_err(|e| e.to_string())?;
-        while let Some((header, data)) = read_record(&mut self.file, self.file_len)? {
-            let Some(fields) = parse_fields(&header) else {
-                break;
+            .map_err(|_| 0usize)?;
+        let mut records = 0;
+        loop {
+            let Ok(next) = read_record(&mut self.file, self.file_len) else {
+                return Err(records);
             };
-            if fields.get("op").and_then(|o| o.first()) == Some(&OP_CONNECTION)
-                && let Some((id, c)) = connection_of(&fields, &data)
-            {
-                self.connections.insert(id, c);
+            let Some((header, data)) = next else {
+                return Ok(records);
+            };
+            let fields = parse_fields(&header).ok_or(records)?;
+            match fields.get("op").and_then(|o| o.first()) {
+                Some(&OP_CONNECTION) => {
+                    let (id, c) = connection_of(&fields, &data).ok_or(records)?;
+                    self.connections.insert(id, c);
+                }
+                Some(&OP_CHUNK_INFO) => {}
+                _ => return Err(records),
             }
+            records += 1;
         }
-        Ok(())
     }
 
-    /// Topics and types listed in the index section, if readable.
+    /// Topics and types listed in the index section, when it is intact (a damaged one
+    /// may miss topics that the chunks hold).
     pub fn topics(path: &Path) -> Option<Vec<(String, String)>> {
         let s = Self::open(path).ok()?;
-        if s.connections.is_empty() {
+        if !s.index_complete || s.connections.is_empty() {
             return None;
         }
         let mut t: Vec<(String, String)> = s

@@ -369,3 +369,46 @@ fn carmen_counts_bad_counts_and_beam_count_changes() {
         .collect();
     assert_eq!(odom_x, vec![0.0, 0.3, 0.4, 0.5]);
 }
+
+#[test]
+fn a_ros1_index_position_into_the_data_is_not_trusted() {
+    // The header's index_pos (0 here: no index) pointed into the middle of the data
+    // section used to end the stream there, silently; now the data is read to the end.
+    let rec = synthetic_recording();
+    let mut bytes = ros1_bag(&rec);
+    let key = b"index_pos=";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("the header has index_pos")
+        + key.len();
+    let middle = (bytes.len() / 2) as u64;
+    bytes[at..at + 8].copy_from_slice(&middle.to_le_bytes());
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("x.bag");
+    std::fs::write(&path, &bytes).unwrap();
+    let (got, stats, fault) = RecordingReader::open(&path, &SourceConfig::default())
+        .unwrap()
+        .read_all();
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(stats.scans, 60);
+    assert_eq!(got.events.len(), rec.events.len());
+}
+
+#[test]
+fn a_topic_named_for_two_roles_is_checked_for_both() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = tmp.path().join("bag");
+    write_rosbag2(&bag, &synthetic_recording(), &BagFrames::default()).unwrap();
+    let config = SourceConfig {
+        odom_topic: SourceConfig::default().scan_topic,
+        ..SourceConfig::default()
+    };
+    let err = RecordingReader::open(&bag, &config)
+        .err()
+        .expect("an error");
+    assert!(
+        matches!(err, sextant_io::RecordingError::WrongType { expected, .. } if expected.contains("Odometry")),
+        "{err}"
+    );
+}
