@@ -242,6 +242,17 @@ fn ros1_bag(rec: &Recording) -> Vec<u8> {
     bag
 }
 
+/// The bag at `path` reads without a fault, every event of `rec` in it (60 scans).
+#[track_caller]
+fn reads_whole(path: &Path, rec: &Recording) {
+    let (got, stats, fault) = RecordingReader::open(path, &SourceConfig::default())
+        .unwrap()
+        .read_all();
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(stats.scans, 60);
+    assert_eq!(got.events.len(), rec.events.len());
+}
+
 #[test]
 fn damaged_ros1_bag_never_panics() {
     let rec = synthetic_recording();
@@ -249,12 +260,7 @@ fn damaged_ros1_bag_never_panics() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("x.bag");
     std::fs::write(&path, &bytes).unwrap();
-    let (got, stats, fault) = RecordingReader::open(&path, &SourceConfig::default())
-        .unwrap()
-        .read_all();
-    assert!(fault.is_none(), "{fault:?}");
-    assert_eq!(stats.scans, 60);
-    assert_eq!(got.events.len(), rec.events.len());
+    reads_whole(&path, &rec);
     damage(&bytes, 3, 150, |b| {
         std::fs::write(&path, b).unwrap();
         path.clone()
@@ -387,12 +393,7 @@ fn a_ros1_index_position_into_the_data_is_not_trusted() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("x.bag");
     std::fs::write(&path, &bytes).unwrap();
-    let (got, stats, fault) = RecordingReader::open(&path, &SourceConfig::default())
-        .unwrap()
-        .read_all();
-    assert!(fault.is_none(), "{fault:?}");
-    assert_eq!(stats.scans, 60);
-    assert_eq!(got.events.len(), rec.events.len());
+    reads_whole(&path, &rec);
 }
 
 #[test]
@@ -404,9 +405,9 @@ fn a_topic_named_for_two_roles_is_checked_for_both() {
         odom_topic: SourceConfig::default().scan_topic,
         ..SourceConfig::default()
     };
-    let err = RecordingReader::open(&bag, &config)
-        .err()
-        .expect("an error");
+    let Err(err) = RecordingReader::open(&bag, &config) else {
+        panic!("a topic named for two roles opened");
+    };
     assert!(
         matches!(err, sextant_io::RecordingError::WrongType { expected, .. } if expected.contains("Odometry")),
         "{err}"
