@@ -42,7 +42,17 @@ pub enum MapError {
     /// The origin is not finite.
     #[error("origin must be finite, got {0:?}")]
     BadOrigin(Pose2),
+    /// The map reaches farther than [`MAX_EXTENT_M`] from the map frame's origin.
+    #[error(
+        "the map reaches {0:e} m from the map origin, more than the {MAX_EXTENT_M:e} m a map may (check resolution and origin)"
+    )]
+    TooFar(f64),
 }
+
+/// How far from the map frame's origin a map may reach, metres (10 000 km). Poses beyond
+/// lose the precision of f64 that cell lookups need, and products of such coordinates
+/// overflow.
+pub const MAX_EXTENT_M: f64 = 1e7;
 
 /// The state of one cell, after the map_server thresholds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -92,6 +102,11 @@ impl GridGeometry {
         }
         if !map_from_grid.is_finite() {
             return Err(MapError::BadOrigin(map_from_grid));
+        }
+        let reach = map_from_grid.x.hypot(map_from_grid.y)
+            + (width as f64).hypot(height as f64) * resolution_m;
+        if !(reach <= MAX_EXTENT_M) {
+            return Err(MapError::TooFar(reach));
         }
         Ok(Self {
             width,
@@ -422,6 +437,16 @@ mod tests {
         );
         let g = geometry(Pose2::IDENTITY);
         assert!(OccupancyGrid::new(g, vec![CellState::Free; 3]).is_err());
+        // Finite, but too far: a resolution of 1e300 m, an origin at 1e308 m.
+        assert!(matches!(
+            GridGeometry::new(5, 5, 1e300, Pose2::IDENTITY),
+            Err(MapError::TooFar(_))
+        ));
+        assert!(matches!(
+            GridGeometry::new(5, 5, 0.05, Pose2::new(1e308, 1e308, 0.0)),
+            Err(MapError::TooFar(_))
+        ));
+        assert!(GridGeometry::new(100, 100, 0.05, Pose2::new(-5e6, 5e6, 0.0)).is_ok());
     }
 
     #[test]

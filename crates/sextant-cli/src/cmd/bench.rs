@@ -296,6 +296,12 @@ pub fn run_filter(args: BenchFilterArgs) -> anyhow::Result<()> {
     {
         bail!("--reps, --threads, --steps, --beams and --particles must be at least 1");
     }
+    if args.particles > sextant::filter::MAX_PARTICLES {
+        bail!(
+            "--particles must be at most {} (the filter's limit)",
+            sextant::filter::MAX_PARTICLES
+        );
+    }
     let backend = match &args.backend {
         Some(name) => parse_backends(std::slice::from_ref(name))?[0],
         None => Backend::default(),

@@ -20,7 +20,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use serde_json::json;
 use sextant::Point2;
 use sextant_sim::route::centerline_widths;
@@ -137,6 +137,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         });
     }
     let out = sextant_sim::simulate(grid, &points, &config, args.seed)?;
+    if let (Some(k), None) = (config.kidnap, out.stats.kidnap_stamp) {
+        bail!(
+            "the kidnap at {} s did not happen: the run ended after {:.1} s",
+            k.at_s,
+            out.stats.duration_s
+        );
+    }
 
     std::fs::create_dir_all(args.out.join("bag"))
         .with_context(|| format!("creating {}", args.out.join("bag").display()))?;

@@ -24,11 +24,13 @@ pub enum BeamModelError {
         "table width (max range / table cell + 1) must be in 2..=4096, got {0}: check ray_casting.max_range_m and table_cell_m"
     )]
     BadWidth(usize),
-    /// σ_hit not finite and positive.
-    #[error("sigma_hit_cells must be finite and > 0, got {0}")]
+    /// σ_hit not finite or below a thousandth of a cell.
+    #[error(
+        "sigma_hit_cells must be finite and >= 0.001 (sigma_hit_m >= 0.001 table cells), got {0:e}"
+    )]
     BadSigma(f64),
     /// A mixture weight is negative or not finite, or all are zero.
-    #[error("mixture weights must be finite, >= 0 and not all zero, got {0:?}")]
+    #[error("mixture weights must be finite, >= 0, not all zero and of finite sum, got {0:?}")]
     BadAlphas([f64; 4]),
     /// Cell size not finite and positive.
     #[error("cell_m must be finite and > 0, got {0}")]
@@ -69,7 +71,9 @@ impl BeamModelParams {
     }
 
     fn validate(&self) -> Result<(), BeamModelError> {
-        if !(self.sigma_hit_cells.is_finite() && self.sigma_hit_cells > 0.0) {
+        // At least a thousandth of a cell: below about 1e-154 cells 2σ² underflows to 0
+        // and the Gaussian of the first cell is 0/0.
+        if !(self.sigma_hit_cells.is_finite() && self.sigma_hit_cells >= 1e-3) {
             return Err(BeamModelError::BadSigma(self.sigma_hit_cells));
         }
         let a = [
@@ -78,7 +82,9 @@ impl BeamModelParams {
             self.alpha_max,
             self.alpha_rand,
         ];
-        if a.iter().any(|x| !(x.is_finite() && *x >= 0.0)) || a.iter().sum::<f64>() <= 0.0 {
+        // The sum too: weights of 1e308 each are finite, their sum is not.
+        let sum: f64 = a.iter().sum();
+        if a.iter().any(|x| !(x.is_finite() && *x >= 0.0)) || !(sum.is_finite() && sum > 0.0) {
             return Err(BeamModelError::BadAlphas(a));
         }
         Ok(())
@@ -422,6 +428,20 @@ mod tests {
             BeamTable::new(&ok, 1, 1.0).unwrap_err(),
             BeamModelError::BadWidth(1)
         );
+        let tiny_sigma = BeamModelParams {
+            sigma_hit_cells: 1e-300,
+            ..ok
+        };
+        assert_eq!(
+            BeamTable::new(&tiny_sigma, 10, 1.0).unwrap_err(),
+            BeamModelError::BadSigma(1e-300)
+        );
+        let huge_alphas = BeamModelParams {
+            alpha_hit: 1e308,
+            alpha_short: 1e308,
+            ..ok
+        };
+        assert!(BeamTable::new(&huge_alphas, 10, 1.0).is_err());
         let too_wide = BeamTable::MAX_WIDTH + 1;
         assert_eq!(
             BeamTable::new(&ok, too_wide, 1.0).unwrap_err(),

@@ -62,8 +62,8 @@ pub const MAX_THETA_BINS: usize = 4096;
 #[derive(Debug, thiserror::Error, PartialEq)]
 #[non_exhaustive]
 pub enum RayCastError {
-    /// max range must be finite and > 0.
-    #[error("max_range_m must be finite and > 0, got {0}")]
+    /// max range must be finite, > 0 and at most [`MAX_RANGE_M`].
+    #[error("max_range_m must be > 0 and <= {MAX_RANGE_M}, got {0:e}")]
     BadMaxRange(f64),
     /// The heading bin count of a table backend is out of range.
     #[error("theta_bins must be in 2..={MAX_THETA_BINS}, got {0}")]
@@ -88,9 +88,13 @@ impl Default for RayCastConfig {
     }
 }
 
+/// The longest max range, metres (100 km; the table backends' fixed-point ranges and
+/// step counts lose their meaning far beyond any sensor's reach).
+pub const MAX_RANGE_M: f64 = 1e5;
+
 impl RayCastConfig {
     fn validate(&self) -> Result<(), RayCastError> {
-        if self.max_range_m.is_finite() && self.max_range_m > 0.0 {
+        if self.max_range_m > 0.0 && self.max_range_m <= MAX_RANGE_M {
             Ok(())
         } else {
             Err(RayCastError::BadMaxRange(self.max_range_m))

@@ -118,7 +118,14 @@ fn approximate_backends_within_tolerance() {
 fn bad_max_range_is_an_error() {
     let grid = test_grid(Pose2::IDENTITY);
     for backend in Backend::ALL {
-        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        for bad in [
+            0.0,
+            -1.0,
+            f64::NAN,
+            f64::INFINITY,
+            1e100,
+            MAX_RANGE_M * 1.01,
+        ] {
             match backend.build(&grid, config(bad, false)).err() {
                 Some(RayCastError::BadMaxRange(got)) => {
                     assert!(got == bad || (got.is_nan() && bad.is_nan()))
