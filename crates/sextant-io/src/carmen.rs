@@ -372,7 +372,6 @@ impl CarmenReader {
             self.malformed(stats, word);
             return Some(Ok(()));
         };
-
         let stamp = if self.synthetic {
             Stamp((index as f64 * self.period_s * 1e9).round() as i64)
         } else {
