@@ -163,8 +163,16 @@ struct FilterResult {
 
 /// Runs `bench raycast`.
 pub fn run_raycast(args: BenchRaycastArgs) -> anyhow::Result<()> {
-    if args.reps == 0 || args.threads.contains(&0) || args.beams == 0 || args.particles == 0 {
-        bail!("--reps, --threads, --beams and --particles must be at least 1");
+    if args.reps == 0
+        || args.threads.contains(&0)
+        || args.beams == 0
+        || args.particles == 0
+        || args.rays == 0
+        || args.error_rays == 0
+    {
+        bail!(
+            "--reps, --threads, --beams, --particles, --rays and --error-rays must be at least 1"
+        );
     }
     let map = sextant_io::load_map(&args.map)?;
     let grid = &map.grid;

@@ -46,6 +46,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let scenario = Scenario::from_name(&args.scenario)
         .with_context(|| format!("unknown scenario `{}`", args.scenario))?;
+    // Before the run, not after it: an output folder that cannot be made fails at once.
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot make the output folder {}", args.out.display()))?;
     let track = sextant_sim::generate_track(&TrackConfig::default(), args.seed)?;
     let mut sim_config = SimConfig::racing();
     sim_config.stop = StopCondition::Laps(args.laps);
@@ -90,7 +93,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     )?;
     let truth = pipeline::truth_by_stamp(&run.results, &recording.truth);
     let map_dir = args.out.join("map");
-    std::fs::create_dir_all(&map_dir)?;
+    std::fs::create_dir_all(&map_dir)
+        .with_context(|| format!("cannot make {}", map_dir.display()))?;
     sextant_io::save_map(&track.grid, &map_dir.join("track.yaml"))?;
     sextant_sim::write_centerline_csv(&map_dir.join("track_centerline.csv"), &track.centerline)?;
     let info = RunInfo {
