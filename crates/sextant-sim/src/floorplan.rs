@@ -103,6 +103,14 @@ impl FloorPlanConfig {
         check_positive("floorplan.door_width_m", self.door_width_m)?;
         check_positive("floorplan.wall_thickness_m", self.wall_thickness_m)?;
         check_positive("floorplan.resolution_m", self.resolution_m)?;
+        if self.resolution_m > self.wall_thickness_m {
+            // Coarser cells can miss a wall altogether (a 100 m cell made a map with no
+            // wall at all).
+            return Err(SimError::config(
+                "floorplan.resolution_m",
+                "must be <= wall_thickness_m (a wall at least a cell thick)",
+            ));
+        }
         check_non_negative("floorplan.margin_m", self.margin_m)?;
         check_probability("floorplan.cross_corridor_p", self.cross_corridor_p)?;
         check_positive("floorplan.route_spacing_m", self.route_spacing_m)?;
@@ -508,6 +516,17 @@ mod tests {
         let a = generate_floorplan(&FloorPlanConfig::default(), 3).unwrap();
         let b = generate_floorplan(&FloorPlanConfig::default(), 3).unwrap();
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn cells_coarser_than_a_wall_are_an_error() {
+        let d = FloorPlanConfig::default();
+        let coarse = FloorPlanConfig {
+            resolution_m: 2.0 * d.wall_thickness_m,
+            ..d
+        };
+        assert!(coarse.validate().is_err());
+        assert!(d.validate().is_ok());
     }
 
     #[test]

@@ -100,6 +100,14 @@ impl TrackConfig {
         check_positive("track.width_m", self.width_m)?;
         check_positive("track.wall_thickness_m", self.wall_thickness_m)?;
         check_positive("track.resolution_m", self.resolution_m)?;
+        if self.resolution_m > self.wall_thickness_m {
+            // Coarser cells can miss a wall altogether (a 100 m cell made a map with no
+            // wall at all).
+            return Err(SimError::config(
+                "track.resolution_m",
+                "must be <= wall_thickness_m (a wall at least a cell thick)",
+            ));
+        }
         check_non_negative("track.margin_m", self.margin_m)?;
         check_non_negative("track.shape_amplitude", self.shape_amplitude)?;
         check_positive("track.min_turn_radius_m", self.min_turn_radius_m)?;
@@ -515,6 +523,17 @@ mod tests {
             )
             .is_err()
         );
+        // Cells coarser than a wall: the wall could vanish from the grid.
+        let coarse = TrackConfig {
+            resolution_m: 0.2,
+            ..small()
+        };
+        assert!(coarse.validate().is_err());
+        let at_wall = TrackConfig {
+            resolution_m: small().wall_thickness_m,
+            ..small()
+        };
+        assert!(at_wall.validate().is_ok());
         assert!(
             generate_track(
                 &TrackConfig {
