@@ -466,16 +466,13 @@ impl SampleScale {
     }
 }
 
-/// The most cells a map image may have: 100 million (10 000 × 10 000, 500 m square at
-/// 5 cm). The grid and its derived layers take tens of bytes per cell; a header that
-/// claims more is an error before anything is allocated.
-pub const MAX_MAP_CELLS: u64 = 100_000_000;
-
+/// An image of more than [`sextant::map::MAX_CELLS`] pixels is an error, found from its
+/// header before anything is allocated.
 fn check_cells(width: u32, height: u32) -> Result<(), String> {
-    let cells = u64::from(width) * u64::from(height);
-    if cells > MAX_MAP_CELLS {
+    let max = sextant::map::MAX_CELLS;
+    if u64::from(width) * u64::from(height) > max {
         return Err(format!(
-            "{width} x {height} pixels: more than the {MAX_MAP_CELLS} cells a map may have"
+            "{width} x {height} pixels: more than the {max} cells a map may have"
         ));
     }
     Ok(())

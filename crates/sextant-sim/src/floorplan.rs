@@ -139,10 +139,10 @@ impl FloorPlanConfig {
         let cells = (self.width_m * (1.0 + self.size_jitter) + 2.0 * self.margin_m)
             * (self.height_m * (1.0 + self.size_jitter) + 2.0 * self.margin_m)
             / (self.resolution_m * self.resolution_m);
-        if cells > 1e8 {
+        if cells > sextant::map::MAX_CELLS as f64 {
             return Err(SimError::config(
                 "floorplan.resolution_m",
-                "the grid would exceed 10^8 cells",
+                "the grid would exceed sextant::map::MAX_CELLS (10^8) cells",
             ));
         }
         Ok(())

@@ -143,10 +143,10 @@ impl TrackConfig {
             ));
         }
         let cells = (self.length_m / PI / self.resolution_m).powi(2);
-        if cells > 1e8 {
+        if cells > sextant::map::MAX_CELLS as f64 {
             return Err(SimError::config(
                 "track.resolution_m",
-                "the grid would exceed 10^8 cells",
+                "the grid would exceed sextant::map::MAX_CELLS (10^8) cells",
             ));
         }
         Ok(())

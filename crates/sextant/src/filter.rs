@@ -66,6 +66,14 @@ pub enum ResampleCount {
 /// allocation failure.
 pub const MAX_PARTICLES: usize = 10_000_000;
 
+/// [`MAX_PARTICLES`] as the rule of a count in error messages (a test keeps them equal).
+pub const PARTICLES_RULE: &str = "in 1..=10000000";
+
+/// True when `n` particles may be asked for: 1..=[`MAX_PARTICLES`].
+pub fn particle_count_ok(n: usize) -> bool {
+    (1..=MAX_PARTICLES).contains(&n)
+}
+
 /// KLD-sampling settings (see [`crate::cluster`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KldConfig {
@@ -87,11 +95,12 @@ impl KldConfig {
     /// 1..=[`MAX_PARTICLES`] and `min_particles <= max_particles`, ε finite and > 0,
     /// `quantile_p` in (0, 1), bins finite and > 0.
     pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
-        let count = |n: usize| (1..=MAX_PARTICLES).contains(&n);
-        if !count(self.min_particles) {
-            Some(("min_particles", "in 1..=10000000"))
-        } else if !count(self.max_particles) || self.max_particles < self.min_particles {
-            Some(("max_particles", "in min_particles..=10000000"))
+        if !particle_count_ok(self.min_particles) {
+            Some(("min_particles", PARTICLES_RULE))
+        } else if !particle_count_ok(self.max_particles) {
+            Some(("max_particles", PARTICLES_RULE))
+        } else if self.max_particles < self.min_particles {
+            Some(("max_particles", ">= min_particles"))
         } else if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
             Some(("epsilon", "finite and > 0"))
         } else if !(self.quantile_p > 0.0 && self.quantile_p < 1.0) {
@@ -913,6 +922,13 @@ mod tests {
             })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn the_particle_rule_states_the_limit() {
+        assert_eq!(PARTICLES_RULE, format!("in 1..={MAX_PARTICLES}"));
+        assert!(particle_count_ok(MAX_PARTICLES) && !particle_count_ok(MAX_PARTICLES + 1));
+        assert!(!particle_count_ok(0));
     }
 
     #[test]

@@ -114,21 +114,21 @@ impl GlobalSearchConfig {
             ),
             (
                 "max_beams",
-                "in 1..=10000000",
+                crate::filter::PARTICLES_RULE,
                 self.max_beams as f64,
-                (1..=crate::filter::MAX_PARTICLES).contains(&self.max_beams),
+                crate::filter::particle_count_ok(self.max_beams),
             ),
             (
                 "candidates",
-                "in 1..=10000000",
+                crate::filter::PARTICLES_RULE,
                 self.candidates as f64,
-                (1..=crate::filter::MAX_PARTICLES).contains(&self.candidates),
+                crate::filter::particle_count_ok(self.candidates),
             ),
             (
                 "hypotheses",
-                "in 1..=10000000",
+                crate::filter::PARTICLES_RULE,
                 self.hypotheses as f64,
-                (1..=crate::filter::MAX_PARTICLES).contains(&self.hypotheses),
+                crate::filter::particle_count_ok(self.hypotheses),
             ),
             (
                 "suppress_m",

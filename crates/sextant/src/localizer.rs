@@ -885,15 +885,19 @@ impl Localizer {
                 reason: reason.to_string(),
             })
         };
-        let count = |n: usize| (1..=crate::filter::MAX_PARTICLES).contains(&n);
-        if !count(config.filter.particles) {
-            return bad("filter.particles", "must be in 1..=10000000");
+        use crate::filter::{MAX_PARTICLES, PARTICLES_RULE, particle_count_ok};
+        let rule = format!("must be {PARTICLES_RULE}");
+        if !particle_count_ok(config.filter.particles) {
+            return bad("filter.particles", &rule);
         }
-        if !count(config.global.particles) {
-            return bad("global.particles", "must be in 1..=10000000");
+        if !particle_count_ok(config.global.particles) {
+            return bad("global.particles", &rule);
         }
-        if config.global.min_particles > crate::filter::MAX_PARTICLES {
-            return bad("global.min_particles", "must be <= 10000000");
+        if config.global.min_particles > MAX_PARTICLES {
+            return bad(
+                "global.min_particles",
+                &format!("must be <= {MAX_PARTICLES}"),
+            );
         }
         for (field, kld) in [("kld", config.kld), ("global.kld", Some(config.global.kld))] {
             if let Some((name, rule)) = kld.and_then(|k| k.invalid()) {

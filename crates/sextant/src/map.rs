@@ -42,12 +42,25 @@ pub enum MapError {
     /// The origin is not finite.
     #[error("origin must be finite, got {0:?}")]
     BadOrigin(Pose2),
+    /// More cells than [`MAX_CELLS`].
+    #[error("{width}x{height} cells: more than the {MAX_CELLS} a grid may have")]
+    TooManyCells {
+        /// Columns.
+        width: usize,
+        /// Rows.
+        height: usize,
+    },
     /// The map reaches farther than [`MAX_EXTENT_M`] from the map frame's origin.
     #[error(
         "the map reaches {0:e} m from the map origin, more than the {MAX_EXTENT_M:e} m a map may (check resolution and origin)"
     )]
     TooFar(f64),
 }
+
+/// The most cells a grid may have: 100 million (10 000 × 10 000, 500 m square at 5 cm).
+/// The grid and its derived layers take tens of bytes per cell; readers check a file's
+/// header against this before allocating anything.
+pub const MAX_CELLS: u64 = 100_000_000;
 
 /// How far from the map frame's origin a map may reach, metres (10 000 km). Poses beyond
 /// lose the precision of f64 that cell lookups need, and products of such coordinates
@@ -99,6 +112,9 @@ impl GridGeometry {
         }
         if width == 0 || height == 0 {
             return Err(MapError::Empty { width, height });
+        }
+        if (width as u64).saturating_mul(height as u64) > MAX_CELLS {
+            return Err(MapError::TooManyCells { width, height });
         }
         if !map_from_grid.is_finite() {
             return Err(MapError::BadOrigin(map_from_grid));
@@ -447,6 +463,13 @@ mod tests {
             Err(MapError::TooFar(_))
         ));
         assert!(GridGeometry::new(100, 100, 0.05, Pose2::new(-5e6, 5e6, 0.0)).is_ok());
+        assert_eq!(
+            GridGeometry::new(10_001, 10_000, 0.05, Pose2::IDENTITY),
+            Err(MapError::TooManyCells {
+                width: 10_001,
+                height: 10_000
+            })
+        );
     }
 
     #[test]
