@@ -17,7 +17,7 @@
 //! [`super::ExactCaster`] (on a tie the row step goes first), so it reproduces the
 //! reference up to float rounding.
 
-use super::frame::Ray;
+use super::frame::{Beam, GridFrame, PoseRays, Ray};
 use crate::map::distance_transform;
 
 /// The byte of a blocking cell.
@@ -169,6 +169,31 @@ pub(crate) enum Walk {
 /// The cell at `t0` must be free (the callers look at it first).
 #[inline(always)]
 pub(crate) fn walk(bytes: &[u8], stride: usize, d: &Dda, t0: f64, max_steps: u32) -> Walk {
+    walk_until(bytes, stride, d, t0, max_steps, BLOCKED)
+}
+
+/// [`walk`] that pauses not after a number of crossings but on entering a cell whose
+/// bound byte is at least `min_bound` (where a jump pays again; at least 1). Near a
+/// wall, where the bounds are 0, it keeps going instead of stopping every few crossings
+/// to look the bound up and set up again.
+#[inline(always)]
+pub(crate) fn walk_near(bytes: &[u8], stride: usize, d: &Dda, t0: f64, min_bound: u8) -> Walk {
+    // A pause must be followed by a jump of at least a cell, or the march could stall.
+    walk_until(bytes, stride, d, t0, u32::MAX, min_bound.max(1))
+}
+
+/// The traversal of [`walk`] and [`walk_near`]: at most `max_steps` crossings, and a
+/// pause on entering a free cell whose byte is at least `pause_bound` ([`BLOCKED`]:
+/// never).
+#[inline(always)]
+fn walk_until(
+    bytes: &[u8],
+    stride: usize,
+    d: &Dda,
+    t0: f64,
+    max_steps: u32,
+    pause_bound: u8,
+) -> Walk {
     let px = d.ox + t0 * d.dx;
     let py = d.oy + t0 * d.dy;
     let (col, row) = (px as i32, py as i32);
@@ -205,6 +230,7 @@ pub(crate) fn walk(bytes: &[u8], stride: usize, d: &Dda, t0: f64, max_steps: u32
         idx = idx.wrapping_add_signed(step);
         match bytes.get(idx) {
             Some(&BLOCKED) => return Walk::Hit(t),
+            Some(&b) if b >= pause_bound => return Walk::Paused(t, idx),
             Some(_) => {}
             None => return Walk::End,
         }
@@ -269,6 +295,204 @@ pub(crate) fn march(
         (px, py) = (d.ox + t * d.dx, d.oy + t * d.dy);
         col = px as i32 as usize;
         row = py as i32 as usize;
+    }
+}
+
+/// Rays marched side by side by [`march_edt_lanes`].
+const LANES: usize = 4;
+
+/// One ray of [`march_edt_lanes`] between two byte reads.
+#[derive(Debug, Clone, Copy)]
+struct Lane {
+    d: Dda,
+    /// Its beam.
+    beam: usize,
+    /// Where the current run of jumps started, cells.
+    t: f64,
+    /// Cells jumped since `t`.
+    jumped: u32,
+    /// `t_end − t`.
+    remaining: f64,
+    /// The point, 32.32 fixed point.
+    fx: i64,
+    fy: i64,
+    /// The direction, 32.32 fixed point.
+    fdx: i64,
+    fdy: i64,
+}
+
+impl Lane {
+    const ONE: f64 = 4_294_967_296.0; // 2^32
+
+    /// After this many cells of jumps the point is taken from the float ray again, so the
+    /// fixed-point drift stays below `2^-32 · 2^20 ≈ 2.4·10^-7` cells however long the
+    /// ray (a 10^5 m range at 1 cm is 10^7 cells). The crate's unit tests take 64, so
+    /// that their rays go through it.
+    const RESYNC_CELLS: u32 = if cfg!(test) { 64 } else { 1 << 20 };
+
+    #[inline(always)]
+    fn new(d: Dda, beam: usize, t: f64) -> Self {
+        let mut lane = Self {
+            d,
+            beam,
+            t,
+            jumped: 0,
+            remaining: 0.0,
+            fx: 0,
+            fy: 0,
+            fdx: (d.dx * Self::ONE) as i64,
+            fdy: (d.dy * Self::ONE) as i64,
+        };
+        lane.restart(t);
+        lane
+    }
+
+    /// A new run of jumps from the point at `t` (a point in the grid is non-negative).
+    #[inline(always)]
+    fn restart(&mut self, t: f64) {
+        self.t = t;
+        self.jumped = 0;
+        self.remaining = self.d.t_end - t;
+        self.fx = ((self.d.ox + t * self.d.dx) * Self::ONE) as i64;
+        self.fy = ((self.d.oy + t * self.d.dy) * Self::ONE) as i64;
+    }
+
+    /// One byte read: the range when the ray is done, cells (∞: none within its end).
+    #[inline(always)]
+    fn step(&mut self, bytes: &[u8], stride: usize, min_bound: u8) -> Option<f64> {
+        // A point a rounding error outside the grid reads the free, zero-bound border.
+        let idx = ((self.fy >> 32) + 1) * stride as i64 + (self.fx >> 32) + 1;
+        let b = match usize::try_from(idx).ok().and_then(|i| bytes.get(i)) {
+            Some(&b) => b,
+            None => return Some(f64::INFINITY),
+        };
+        if b == BLOCKED {
+            // Only at the origin, or after a jump that ended exactly on a wall's surface.
+            return Some(self.t + f64::from(self.jumped));
+        }
+        if b == 0 {
+            let t = self.t + f64::from(self.jumped);
+            return match walk_near(bytes, stride, &self.d, t, min_bound) {
+                Walk::Hit(hit) => Some(hit),
+                Walk::End => Some(f64::INFINITY),
+                Walk::Paused(t_cross, idx) => {
+                    // Jump from the crossing by the bound of the cell it enters (a bound
+                    // holds on the cell's boundary too). Finding that cell again from the
+                    // point could give the cell before it, which rounding puts the point
+                    // in, and the traversal would pause at the same crossing for ever.
+                    self.restart(t_cross);
+                    match bytes.get(idx) {
+                        Some(&b) => self.jump(b),
+                        None => Some(f64::INFINITY),
+                    }
+                }
+            };
+        }
+        self.jump(b)
+    }
+
+    /// A jump of `b` cells: the range when that passes the ray's end.
+    #[inline(always)]
+    fn jump(&mut self, b: u8) -> Option<f64> {
+        self.jumped += u32::from(b);
+        if f64::from(self.jumped) >= self.remaining {
+            return Some(f64::INFINITY);
+        }
+        if self.jumped >= Self::RESYNC_CELLS {
+            self.restart(self.t + f64::from(self.jumped));
+            return None;
+        }
+        self.fx += i64::from(b) * self.fdx;
+        self.fy += i64::from(b) * self.fdy;
+        None
+    }
+}
+
+/// [`march`] with the cell's own byte as the bound (the isotropic EDT bound of
+/// [`super::MarchExact`]), for all beams of one pose, [`LANES`] rays at a time, the jumps
+/// in fixed point; `start[j]` (cells), when given, is where beam j starts (it must be
+/// free up to there, as for [`march`]'s `t0`). Writes metres; a beam that is not finite
+/// gives max range.
+///
+/// Why: a jump's next byte is usually in another cache line, often not in L1, so one ray
+/// waits on one read after another; rays of one pose are independent, and stepping
+/// several in turn lets their reads overlap. And the jumps are whole cells, so the point
+/// advances by `b·(dx, dy)` in 32.32 fixed point: an integer multiply-add and a shift give
+/// the next cell, where a float multiply-add and a saturating conversion per axis made
+/// the chain from one read to the next about twice as long.
+///
+/// Why it is still exact: the fixed-point point is off the ray by at most
+/// `2^-32·(1 + s)` cells after s cells of jumps (the direction is truncated to 2^-32 and
+/// each jump of b cells moves by b of it; s < 2^20 + 255, then the point is taken from
+/// the float ray again), far inside the 10^-3 cell margin of every bound byte, so no jump
+/// passes a blocking cell and each traversal finishes as [`march`]'s does; the answer is
+/// the same up to float rounding. (As with [`march`], a ray exactly through a cell corner
+/// touches the two diagonal neighbours at that point only; the tie rule of the traversal
+/// decides whether it enters them, and a traversal restarted mid-way can decide otherwise
+/// than the reference's from the origin. Random rays meet corners with probability zero.)
+#[inline(always)]
+pub(crate) fn march_edt_lanes(
+    cells: &PaddedCells,
+    frame: &GridFrame,
+    rays: &PoseRays,
+    beams: &[Beam],
+    start: Option<&[f64]>,
+    min_bound: u8,
+    out: &mut [f32],
+) {
+    let (bytes, stride) = (cells.bytes.as_slice(), cells.stride);
+    let max = frame.max_range_m as f32;
+    let mut next = 0;
+    // The next beam that needs a march, its lane; beams with nothing to march are written.
+    let mut take = |out: &mut [f32]| -> Option<Lane> {
+        while next < beams.len() {
+            let j = next;
+            next += 1;
+            let Some(ray) = rays.ray(&beams[j]) else {
+                out[j] = max;
+                continue;
+            };
+            let d = frame.dda(&ray, stride);
+            let t0 = start.map_or(0.0, |s| s[j]);
+            if t0 > 0.0 && t0 >= d.t_end {
+                out[j] = max;
+                continue;
+            }
+            return Some(Lane::new(d, j, t0.max(0.0)));
+        }
+        None
+    };
+    let mut lanes = [None; LANES];
+    for lane in lanes.iter_mut() {
+        *lane = take(out);
+    }
+    loop {
+        let mut active = false;
+        for slot in lanes.iter_mut() {
+            let Some(lane) = slot else { continue };
+            active = true;
+            if let Some(range) = lane.step(bytes, stride, min_bound) {
+                out[lane.beam] = frame.metres_of(range) as f32;
+                *slot = take(out);
+            }
+        }
+        if !active {
+            return;
+        }
+    }
+}
+
+/// One ray of [`march_edt_lanes`] alone (`t0`: where it starts, as [`march`]'s).
+#[inline(always)]
+pub(crate) fn march_edt(bytes: &[u8], stride: usize, d: &Dda, t0: f64, min_bound: u8) -> f64 {
+    if t0 > 0.0 && t0 >= d.t_end {
+        return f64::INFINITY;
+    }
+    let mut lane = Lane::new(*d, 0, t0.max(0.0));
+    loop {
+        if let Some(cells) = lane.step(bytes, stride, min_bound) {
+            return cells;
+        }
     }
 }
 
@@ -342,19 +566,25 @@ mod tests {
         assert_eq!(bound_byte(f32::INFINITY), 254);
     }
 
-    /// Every ray of a bundle is free over the distance `tube_free_cells` gives: the exact
-    /// traversal of rays from the disc's rim and the cone's edges hits no earlier.
-    #[test]
-    fn tube_distance_is_safe() {
-        use crate::raycast::testing::floor_plan;
-        use rand::{RngExt, SeedableRng};
-        let grid = floor_plan(crate::geom::Pose2::IDENTITY, 3);
+    /// The test floor plan of `seed`, its blocking flags and its padded cells with bounds.
+    fn floor_plan_cells(seed: u64) -> (crate::map::OccupancyGrid, Vec<bool>, PaddedCells) {
+        let grid = crate::raycast::testing::floor_plan(crate::geom::Pose2::IDENTITY, seed);
         let g = grid.geometry();
         let (w, h) = (g.width(), g.height());
         let blocks: Vec<bool> = (0..w * h)
             .map(|i| grid.cells()[i] == crate::map::CellState::Occupied)
             .collect();
         let c = PaddedCells::new(&blocks, w, h, true);
+        (grid, blocks, c)
+    }
+
+    /// Every ray of a bundle is free over the distance `tube_free_cells` gives: the exact
+    /// traversal of rays from the disc's rim and the cone's edges hits no earlier.
+    #[test]
+    fn tube_distance_is_safe() {
+        use rand::{RngExt, SeedableRng};
+        let (grid, _, c) = floor_plan_cells(3);
+        let (w, h) = (grid.geometry().width(), grid.geometry().height());
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
         let (mut checked, mut long) = (0, 0);
         while checked < 400 {
@@ -425,5 +655,71 @@ mod tests {
         ));
         let short = Dda::new(&ray, c.stride, 6.0, 3.0, 3.0);
         assert_eq!(walk(&c.bytes, c.stride, &short, 0.0, 100), Walk::End);
+    }
+
+    /// The fixed-point march equals the full traversal, for every pause bound, also for
+    /// rays along cell boundaries from cell corners (a ray heading to −x or −y pauses
+    /// exactly on a boundary, where finding the cell again from the point gives the one
+    /// before it: the march must still move on), and beam by beam as in a batch. (Not
+    /// along diagonals through corners: such a ray touches its diagonal neighbours at a
+    /// point only, the tie rule decides whether it enters them, and a traversal restarted
+    /// mid-way decides anew, as [`march`]'s always did.)
+    #[test]
+    fn march_edt_equals_the_traversal() {
+        use std::f64::consts::FRAC_PI_2;
+        let (grid, blocks, c) = floor_plan_cells(2);
+        let g = grid.geometry();
+        let (w, h) = (g.width(), g.height());
+        let frame = GridFrame::new(g, 6.0);
+        let max_cells = frame.max_range_cells;
+        let beams: Vec<Beam> = [0.0, 1.0, 2.0, 3.0, 0.37, 1.29, 2.71, 3.77]
+            .iter()
+            .map(|&k| Beam::new(k * FRAC_PI_2))
+            .collect();
+        let mut checked = 0;
+        for (oy, ox) in (12..170)
+            .step_by(7)
+            .flat_map(|y| (12..228).step_by(11).map(move |x| (y, x)))
+        {
+            let (ox, oy) = (ox as f64, oy as f64);
+            if blocks[oy as usize * w + ox as usize] {
+                continue;
+            }
+            let rays = PoseRays {
+                ox,
+                oy,
+                th: 0.0,
+                sp: 0.0,
+                cp: 1.0,
+            };
+            let mut want = Vec::new();
+            for b in &beams {
+                let ray = rays.ray(b).unwrap();
+                let d = Dda::new(&ray, c.stride, w as f64, h as f64, max_cells);
+                let full = match walk(&c.bytes, c.stride, &d, 0.0, 1 << 20) {
+                    Walk::Hit(t) => t,
+                    _ => f64::INFINITY,
+                };
+                for min_bound in 1..=4 {
+                    let got = march_edt(&c.bytes, c.stride, &d, 0.0, min_bound);
+                    assert!(
+                        got == full || (got - full).abs() < 1e-9,
+                        "({ox}, {oy}) at {}: {got} vs {full} (min_bound {min_bound})",
+                        b.angle
+                    );
+                }
+                want.push(frame.metres_of(full) as f32);
+                checked += 1;
+            }
+            let mut out = vec![0f32; beams.len()];
+            march_edt_lanes(&c, &frame, &rays, &beams, None, 2, &mut out);
+            for (j, (&got, &want)) in out.iter().zip(&want).enumerate() {
+                assert!(
+                    (got - want).abs() < 1e-5,
+                    "({ox}, {oy}) beam {j}: {got} vs {want}"
+                );
+            }
+        }
+        assert!(checked > 1000, "{checked} rays");
     }
 }

@@ -73,6 +73,22 @@ pub(crate) trait Kernel: Sync {
         None
     }
 
+    /// All beams of one pose in metres (`start[j]`, when given: a distance in cells over
+    /// which beam j is known to be free, as for [`Self::cast_cells_from`]; a beam that is
+    /// not finite gives max range), for a backend that casts several rays at once;
+    /// returns false to cast beam by beam instead.
+    #[inline]
+    fn cast_pose_rays(
+        &self,
+        _state: &Self::PoseState,
+        _rays: &PoseRays,
+        _beams: &[Beam],
+        _start: Option<&[f64]>,
+        _out: &mut [f32],
+    ) -> bool {
+        false
+    }
+
     /// A shortcut for all beams of one pose, in metres, when the backend has one for this
     /// pose (grid-frame heading `th`; `angles_rad`: the batch's beam angles, all finite,
     /// wrapped to (−π, π], contiguous so that a kernel's loop over them vectorises);
@@ -216,7 +232,7 @@ impl GridFrame {
 
     /// Cells to metres, clamped to max range (`INFINITY` becomes max range).
     #[inline]
-    fn metres_of(&self, cells: f64) -> f64 {
+    pub(crate) fn metres_of(&self, cells: f64) -> f64 {
         (cells * self.resolution_m).min(self.max_range_m)
     }
 
@@ -322,6 +338,9 @@ impl GridFrame {
         }
         let (sp, cp) = th.sin_cos();
         let rays = PoseRays { ox, oy, th, sp, cp };
+        if kernel.cast_pose_rays(&state, &rays, beams, start, row) {
+            return;
+        }
         match start {
             None => {
                 for (b, out) in beams.iter().zip(row.iter_mut()) {
@@ -473,7 +492,7 @@ pub(crate) struct Beam {
 }
 
 impl Beam {
-    fn new(angle_rad: f64) -> Self {
+    pub(crate) fn new(angle_rad: f64) -> Self {
         let finite = angle_rad.is_finite();
         let angle = if finite { wrap_angle(angle_rad) } else { 0.0 };
         let (sin, cos) = angle.sin_cos();

@@ -4,28 +4,36 @@
 //! For a point p in cell c, every blocking cell is at least `EDT(c) − √2` away (the EDT
 //! measures centre to centre; p is within √2/2 of c's centre and a blocking cell within
 //! √2/2 of its own centre). Stepping by that bound can never jump over a blocking cell;
-//! when it drops below one cell, the traversal of [`super::ExactCaster`] takes over for a
-//! few crossings and the bound is looked up again. The result equals the reference up to
-//! float rounding. (Sphere tracing: Hart 1996, "Sphere Tracing: A Geometric Method for the
-//! Antialiased Ray Tracing of Implicit Surfaces"; the exact finish is ours.)
+//! when it drops below one cell, the traversal of [`super::ExactCaster`] takes over until
+//! it enters a cell whose bound is `MIN_JUMP` cells or more, and the jumps go on from
+//! there. The result equals the reference up to float rounding. (Sphere tracing: Hart
+//! 1996, "Sphere Tracing: A Geometric Method for the Antialiased Ray Tracing of Implicit
+//! Surfaces"; the exact finish is ours.)
 //!
 //! - Memory: one byte per cell (blocking flag or bound, with a one-cell border).
 //! - Build: an exact EDT (Felzenszwalb & Huttenlocher), O(cells).
 //! - Error model: exact (up to float rounding).
+//! - Batches march the beams of a pose four at a time, the jumps in fixed point
+//!   (`cells::march_edt_lanes`): about 40 % more rays per second than one float ray at a
+//!   time on the MIT basement's filter patterns (`sextant bench raycast`, one thread, the
+//!   2-core sandbox, means of three interleaved runs: tight cloud 6.8 → 9.5 M, map-wide
+//!   5.0 → 7.2 M), and 10 % less CPU time for `sextant localize` on the two shared sim
+//!   bags, whose estimates are byte for byte the same.
 //!
 //! Its weakness is a ray running along a wall: the isotropic bound is only the distance to
 //! that wall, so it steps in short strides. [`super::ConeStep`] removes it with directional
 //! bounds.
 
-use super::cells::{PaddedCells, march};
+use super::cells::{PaddedCells, march_edt, march_edt_lanes};
 use super::exact::Blocking;
-use super::frame::{GridFrame, Kernel, Ray};
+use super::frame::{Beam, GridFrame, Kernel, PoseRays, Ray};
 use super::{Backend, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::OccupancyGrid;
 
-/// Crossings of exact traversal before the bound is looked up again.
-const STRETCH: u32 = 4;
+/// The traversal near a wall goes on until it enters a cell with a bound of at least this
+/// many cells (1 to 4 ran within the noise on the MIT basement).
+const MIN_JUMP: u8 = 2;
 
 /// Conservative marching on the EDT with an exact finish (exact).
 #[derive(Debug, Clone)]
@@ -73,18 +81,23 @@ impl Kernel for MarchExact {
     }
 
     #[inline]
-    fn cast_cells_from(&self, &cell: &(usize, usize), ray: &Ray, t0: f64) -> f64 {
+    fn cast_cells_from(&self, _cell: &(usize, usize), ray: &Ray, t0: f64) -> f64 {
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
-        march(
-            &c.bytes,
-            c.stride,
-            &d,
-            cell,
-            t0,
-            STRETCH,
-            |_, _, b, _, _| f64::from(b),
-        )
+        march_edt(&c.bytes, c.stride, &d, t0, MIN_JUMP)
+    }
+
+    #[inline]
+    fn cast_pose_rays(
+        &self,
+        _cell: &(usize, usize),
+        rays: &PoseRays,
+        beams: &[Beam],
+        start: Option<&[f64]>,
+        out: &mut [f32],
+    ) -> bool {
+        march_edt_lanes(&self.cells, &self.frame, rays, beams, start, MIN_JUMP, out);
+        true
     }
 }
 
