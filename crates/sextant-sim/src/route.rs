@@ -8,7 +8,11 @@
 //!    cells that have a non-free cell within `shelter_range_m` on both sides along at
 //!    least 2 of the 4 axes (horizontal, vertical, two diagonals): corridors (3 axes),
 //!    their junctions (the 2 diagonals) and rooms, but not the open outside along a wall
-//!    (0 axes) or in a corner of the building (0–1). Deviation from the contract rule, for that case only.
+//!    (0 axes) or in a corner of the building (0–1). Where neither holds a loop (a hall
+//!    with doors to a free outside and obstacles far from its walls: nav2's warehouse and
+//!    depot), it falls back to **every free cell** off the map's outermost rows and
+//!    columns, so that the map's edge bounds the clearance as a wall does. Deviations
+//!    from the contract rule, for those cases only.
 //! 2. **Clearance.** c = the exact Euclidean distance transform
 //!    ([`sextant::map::distance_transform`]) to the nearest cell outside the region, in
 //!    metres to the cell's edge; cells with c ≥ `min_clearance_m` are traversable.
@@ -34,7 +38,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use sextant::map::distance_transform;
+use sextant::map::{CellState, distance_transform};
 use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
 use sextant::{GridGeometry, OccupancyGrid, Point2, Pose2};
 
@@ -50,7 +54,8 @@ pub enum FreeRegion {
     Enclosed,
     /// The sheltered free space (module doc).
     Sheltered,
-    /// Enclosed, and sheltered when the enclosed space holds no loop. The default.
+    /// Enclosed; sheltered when the enclosed space holds no loop; the free cells off the
+    /// map's edge when neither does. The default.
     #[default]
     Auto,
 }
@@ -115,14 +120,35 @@ pub fn generate_route(grid: &OccupancyGrid, config: &RouteConfig) -> Result<Vec<
         }
         FreeRegion::Auto => {
             route_in(grid, &grid.enclosed_free_mask(), config).or_else(|enclosed_err| {
-                route_in(grid, &sheltered_mask(grid, config.shelter_range_m), config).map_err(|e| {
-                    SimError::NoRoute(format!(
-                        "enclosed free space: {enclosed_err}; sheltered: {e}"
-                    ))
-                })
+                route_in(grid, &sheltered_mask(grid, config.shelter_range_m), config).or_else(
+                    |sheltered_err| {
+                        route_in(grid, &free_off_border(grid), config).map_err(|e| {
+                            SimError::NoRoute(format!(
+                                "enclosed free space: {enclosed_err}; sheltered: \
+                                 {sheltered_err}; all free cells: {e}"
+                            ))
+                        })
+                    },
+                )
             })
         }
     }
+}
+
+/// The free cells, but for those on the map's outermost rows and columns: the map's
+/// edge then bounds the clearance as a wall does, so that no route runs along it (a hall
+/// with a door to a free strip outside would otherwise have its walls as the hole, and
+/// the route would go out of the door and round the building).
+fn free_off_border(grid: &OccupancyGrid) -> Vec<bool> {
+    let (w, h) = (grid.geometry().width(), grid.geometry().height());
+    grid.cells()
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| {
+            let (col, row) = (i % w, i / w);
+            c == CellState::Free && col > 0 && row > 0 && col + 1 < w && row + 1 < h
+        })
+        .collect()
 }
 
 /// The half widths of a path on a map: the ranges of rays cast to the right and left of
@@ -612,6 +638,45 @@ mod tests {
         assert!(generate_route(&grid, &enclosed).is_err());
         let route = generate_route(&grid, &RouteConfig::default()).unwrap();
         assert!(ClosedPath::new(&route).unwrap().length_m() > 50.0);
+    }
+
+    /// A 38 m square hall whose south wall has a 3 m door to a free outside, with an
+    /// 8 m block in the middle, 15 m from every wall (a warehouse like nav2's): nothing is
+    /// enclosed, and nothing has walls within the shelter range on two axes, so only the
+    /// free cells themselves hold the loop around the block.
+    #[test]
+    fn an_open_hall_uses_the_free_cells() {
+        let g = GridGeometry::new(400, 400, 0.1, Pose2::IDENTITY).unwrap();
+        let grid = OccupancyGrid::from_fn(g, |c| {
+            let p = g.center_of(c);
+            let inside =
+                |x0: f64, y0: f64, x1: f64, y1: f64| p.x > x0 && p.x < x1 && p.y > y0 && p.y < y1;
+            let hall = inside(1.0, 1.0, 39.0, 39.0);
+            let wall = inside(0.8, 0.8, 39.2, 39.2) && !hall && !inside(18.5, 0.0, 21.5, 1.5);
+            if wall || inside(16.0, 16.0, 24.0, 24.0) {
+                CellState::Occupied
+            } else {
+                CellState::Free
+            }
+        });
+        for region in [FreeRegion::Enclosed, FreeRegion::Sheltered] {
+            let config = RouteConfig {
+                region,
+                ..RouteConfig::default()
+            };
+            assert!(generate_route(&grid, &config).is_err(), "{region:?}");
+        }
+        let route = generate_route(&grid, &RouteConfig::default()).unwrap();
+        let length = ClosedPath::new(&route).unwrap().length_m();
+        assert!(length > 32.0 && length < 100.0, "length {length}");
+        for p in &route {
+            let to_block = (16.0 - p.x)
+                .max(p.x - 24.0)
+                .max(0.0)
+                .hypot((16.0 - p.y).max(p.y - 24.0).max(0.0));
+            assert!(to_block >= 0.5, "{p:?}");
+            assert!(p.x > 1.5 && p.x < 38.5 && p.y > 1.5 && p.y < 38.5, "{p:?}");
+        }
     }
 
     #[test]
