@@ -46,9 +46,9 @@
 //!   solid around it, explain any scan of short ranges perfectly: the global search's
 //!   best hypotheses were there, sensor resets fired while the filter tracked 5 mm from
 //!   the truth, and 0 of 5 global runs converged (5 of 5 with the depth). Counting every
-//!   cell below the surface cost Monza's kidnap runs 2 of 20 and Spielberg's global runs
-//!   1 of 50 (a pose a few tenths of a metre off a wall loses more); with the first
-//!   0.5 m counted as surface, Monza's kidnap runs are 20 of 20 again.
+//!   cell below the surface cost Monza's kidnap runs 2 of 20 (a pose a few tenths of a
+//!   metre off a wall loses more); with the first 0.5 m counted as surface they are 20
+//!   of 20 again, and every kidnap run on the five acceptance maps ends as before.
 //! - **Endpoints off the map** ([`OffMap`]): as at `max_dist_m` (nav2: "Off-map penalized as
 //!   max distance"; the default) or explained only by the random part, p = z_rand / z_max.
 //! - **Unknown cells** are not obstacles when computing distances (nav2 seeds its distance
