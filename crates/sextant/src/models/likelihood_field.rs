@@ -62,12 +62,12 @@
 //!   gives the penalty of any point.
 
 use crate::geom::{Point2, Pose2};
+use crate::map::{CellState, GridGeometry, OccupancyGrid, distance_transform};
+use rayon::prelude::*;
 
 /// Endpoints up to this far inside an obstacle (beyond its surface cell) count as on its
 /// surface, metres (module doc, "Endpoints deep inside an obstacle").
 pub const SURFACE_DEPTH_M: f64 = 0.5;
-use crate::map::{CellState, GridGeometry, OccupancyGrid, distance_transform};
-use rayon::prelude::*;
 
 /// Poses per rayon task in the batch methods.
 const CHUNK: usize = 64;
