@@ -119,18 +119,22 @@ pub fn generate_route(grid: &OccupancyGrid, config: &RouteConfig) -> Result<Vec<
             route_in(grid, &sheltered_mask(grid, config.shelter_range_m), config)
         }
         FreeRegion::Auto => {
-            route_in(grid, &grid.enclosed_free_mask(), config).or_else(|enclosed_err| {
-                route_in(grid, &sheltered_mask(grid, config.shelter_range_m), config).or_else(
-                    |sheltered_err| {
-                        route_in(grid, &free_off_border(grid), config).map_err(|e| {
-                            SimError::NoRoute(format!(
-                                "enclosed free space: {enclosed_err}; sheltered: \
-                                 {sheltered_err}; all free cells: {e}"
-                            ))
-                        })
-                    },
-                )
-            })
+            // In order, each mask made only when the ones before hold no loop.
+            let regions: [(&str, &dyn Fn() -> Vec<bool>); 3] = [
+                ("enclosed free space", &|| grid.enclosed_free_mask()),
+                ("sheltered", &|| {
+                    sheltered_mask(grid, config.shelter_range_m)
+                }),
+                ("free cells off the map's edge", &|| free_off_border(grid)),
+            ];
+            let mut errors = Vec::new();
+            for (name, mask) in regions {
+                match route_in(grid, &mask(), config) {
+                    Ok(route) => return Ok(route),
+                    Err(e) => errors.push(format!("{name}: {e}")),
+                }
+            }
+            Err(SimError::NoRoute(errors.join("; ")))
         }
     }
 }

@@ -359,7 +359,8 @@ impl Lane {
 
     /// One byte read: the range when the ray is done, cells (∞: none within its end).
     #[inline(always)]
-    fn step(&mut self, bytes: &[u8], stride: usize, min_bound: u8) -> Option<f64> {
+    fn step(&mut self, cells: &PaddedCells, min_bound: u8) -> Option<f64> {
+        let (bytes, stride) = (cells.bytes.as_slice(), cells.stride);
         // A point a rounding error outside the grid reads the free, zero-bound border.
         let idx = ((self.fy >> 32) + 1) * stride as i64 + (self.fx >> 32) + 1;
         let b = match usize::try_from(idx).ok().and_then(|i| bytes.get(i)) {
@@ -440,7 +441,7 @@ pub(crate) fn march_edt_lanes(
     min_bound: u8,
     out: &mut [f32],
 ) {
-    let (bytes, stride) = (cells.bytes.as_slice(), cells.stride);
+    let stride = cells.stride;
     let max = frame.max_range_m as f32;
     let mut next = 0;
     // The next beam that needs a march, its lane; beams with nothing to march are written.
@@ -471,7 +472,7 @@ pub(crate) fn march_edt_lanes(
         for slot in lanes.iter_mut() {
             let Some(lane) = slot else { continue };
             active = true;
-            if let Some(range) = lane.step(bytes, stride, min_bound) {
+            if let Some(range) = lane.step(cells, min_bound) {
                 out[lane.beam] = frame.metres_of(range) as f32;
                 *slot = take(out);
             }
@@ -484,14 +485,14 @@ pub(crate) fn march_edt_lanes(
 
 /// One ray of [`march_edt_lanes`] alone (`t0`: where it starts, as [`march`]'s).
 #[inline(always)]
-pub(crate) fn march_edt(bytes: &[u8], stride: usize, d: &Dda, t0: f64, min_bound: u8) -> f64 {
+pub(crate) fn march_edt(cells: &PaddedCells, d: &Dda, t0: f64, min_bound: u8) -> f64 {
     if t0 > 0.0 && t0 >= d.t_end {
         return f64::INFINITY;
     }
     let mut lane = Lane::new(*d, 0, t0.max(0.0));
     loop {
-        if let Some(cells) = lane.step(bytes, stride, min_bound) {
-            return cells;
+        if let Some(range) = lane.step(cells, min_bound) {
+            return range;
         }
     }
 }
@@ -701,7 +702,7 @@ mod tests {
                     _ => f64::INFINITY,
                 };
                 for min_bound in 1..=4 {
-                    let got = march_edt(&c.bytes, c.stride, &d, 0.0, min_bound);
+                    let got = march_edt(&c, &d, 0.0, min_bound);
                     assert!(
                         got == full || (got - full).abs() < 1e-9,
                         "({ox}, {oy}) at {}: {got} vs {full} (min_bound {min_bound})",

@@ -84,7 +84,7 @@ impl Kernel for MarchExact {
     fn cast_cells_from(&self, _cell: &(usize, usize), ray: &Ray, t0: f64) -> f64 {
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
-        march_edt(&c.bytes, c.stride, &d, t0, MIN_JUMP)
+        march_edt(c, &d, t0, MIN_JUMP)
     }
 
     #[inline]
