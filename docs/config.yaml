@@ -161,6 +161,19 @@ global:                        # global localization (--global) and re-initialis
     margin_per_beam: 0.02      # the best pose must beat the mean by this many nats per used beam (no move along a featureless straight)
     mass: 0.2                  # share of the cluster's weight moved to the best pose, in [0, 1]
     particles: 200             # particles drawn there (global.search sigmas)
+  track_refine:                # the same while tracking: moves a cloud stuck on a local optimum near the truth (a reset ignores poses within reset.min_distance_m)
+    enabled: true
+    interval_s: 0.5
+    clusters: 1                # the tracked cloud
+    min_weight: 0.01
+    window_m: 0.6
+    step_m: 0.1
+    window_deg: 2.0
+    step_deg: 1.0
+    beams: 120                 # of the tracking beams (filter.beams and the informative ones)
+    margin_per_beam: 0.02
+    mass: 0.2
+    particles: 200
   reset:                       # sensor resetting while tracking (needs search.enabled)
     enabled: true              # the search runs beside the filter (apply_after_s), so tracking and the live node go on meanwhile
     trigger_ratio: 0.6         # a scan is suspicious when w_fast / w_slow is below this (or health is lost)

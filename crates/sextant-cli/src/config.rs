@@ -781,79 +781,98 @@ pub struct GlobalSection {
     pub search: SearchSection,
     /// Cluster refinement while global (`sextant::localizer::RefineConfig`).
     pub refine: RefineSection,
+    /// The same while tracking (`sextant::localizer::GlobalConfig::track_refine`).
+    pub track_refine: TrackRefineSection,
     /// Sensor resetting while tracking (`sextant::localizer::SensorResetConfig`).
     pub reset: ResetSection,
 }
 
-/// `global.refine:` (see `sextant::localizer::RefineConfig`).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RefineSection {
-    /// Default true (needs `global.search.enabled`).
-    pub enabled: bool,
-    /// Seconds of global phase between two refinements. Default 0.5.
-    pub interval_s: f64,
-    /// Heaviest clusters refined. Default 16.
-    pub clusters: usize,
-    /// ... of those holding at least this share of the weight. Default 0.01.
-    pub min_weight: f64,
-    /// Half-width of the window in x and y, m. Default 1.2.
-    pub window_m: f64,
-    /// Grid step in x and y, m. Default 0.1.
-    pub step_m: f64,
-    /// Half-width of the window in heading, degrees. Default 6.
-    pub window_deg: f64,
-    /// Heading step, degrees. Default 2.
-    pub step_deg: f64,
-    /// Beams scored. Default 120.
-    pub beams: usize,
-    /// The best pose must beat the cluster mean by this much per used beam, nats.
-    /// Default 0.02.
-    pub margin_per_beam: f64,
-    /// Share of a refined cluster's weight moved to its best pose. Default 0.2.
-    pub mass: f64,
-    /// Particles drawn around each refined pose. Default 200.
-    pub particles: usize,
-}
-
-impl Default for RefineSection {
-    fn default() -> Self {
-        let g = GlobalConfig::default();
-        let c = g.refine.unwrap_or_default();
-        Self {
-            enabled: g.refine.is_some(),
-            interval_s: c.interval_s,
-            clusters: c.clusters,
-            min_weight: c.min_weight,
-            window_m: c.window_m,
-            step_m: c.step_m,
-            window_deg: degrees_of(c.window_rad),
-            step_deg: degrees_of(c.step_rad),
-            beams: c.beams,
-            margin_per_beam: c.margin_per_beam,
-            mass: c.mass,
-            particles: c.particles,
+/// Declares a refinement section (`global.refine:`, `global.track_refine:`): the same
+/// keys, each section with its own defaults, so that a partly written section keeps the
+/// defaults of its own place for the keys it leaves out.
+macro_rules! refine_section {
+    ($name:ident, $doc:literal, $defaults:expr) => {
+        #[doc = $doc]
+        #[derive(Debug, Clone, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
+        pub struct $name {
+            /// Needs `global.search.enabled`.
+            pub enabled: bool,
+            /// Seconds between two refinements.
+            pub interval_s: f64,
+            /// Heaviest clusters refined.
+            pub clusters: usize,
+            /// ... of those holding at least this share of the weight.
+            pub min_weight: f64,
+            /// Half-width of the window in x and y, m.
+            pub window_m: f64,
+            /// Grid step in x and y, m.
+            pub step_m: f64,
+            /// Half-width of the window in heading, degrees.
+            pub window_deg: f64,
+            /// Heading step, degrees.
+            pub step_deg: f64,
+            /// Beams scored.
+            pub beams: usize,
+            /// The best pose must beat the cluster mean by this much per used beam, nats.
+            pub margin_per_beam: f64,
+            /// Share of a refined cluster's weight moved to its best pose.
+            pub mass: f64,
+            /// Particles drawn around each refined pose.
+            pub particles: usize,
         }
-    }
+
+        impl Default for $name {
+            fn default() -> Self {
+                let d: Option<RefineConfig> = $defaults;
+                let c = d.unwrap_or_default();
+                Self {
+                    enabled: d.is_some(),
+                    interval_s: c.interval_s,
+                    clusters: c.clusters,
+                    min_weight: c.min_weight,
+                    window_m: c.window_m,
+                    step_m: c.step_m,
+                    window_deg: degrees_of(c.window_rad),
+                    step_deg: degrees_of(c.step_rad),
+                    beams: c.beams,
+                    margin_per_beam: c.margin_per_beam,
+                    mass: c.mass,
+                    particles: c.particles,
+                }
+            }
+        }
+
+        impl $name {
+            fn to_core(&self) -> Option<RefineConfig> {
+                self.enabled.then_some(RefineConfig {
+                    interval_s: self.interval_s,
+                    clusters: self.clusters,
+                    min_weight: self.min_weight,
+                    window_m: self.window_m,
+                    step_m: self.step_m,
+                    window_rad: self.window_deg.to_radians(),
+                    step_rad: self.step_deg.to_radians(),
+                    beams: self.beams,
+                    margin_per_beam: self.margin_per_beam,
+                    mass: self.mass,
+                    particles: self.particles,
+                })
+            }
+        }
+    };
 }
 
-impl RefineSection {
-    fn to_core(&self) -> Option<RefineConfig> {
-        self.enabled.then_some(RefineConfig {
-            interval_s: self.interval_s,
-            clusters: self.clusters,
-            min_weight: self.min_weight,
-            window_m: self.window_m,
-            step_m: self.step_m,
-            window_rad: self.window_deg.to_radians(),
-            step_rad: self.step_deg.to_radians(),
-            beams: self.beams,
-            margin_per_beam: self.margin_per_beam,
-            mass: self.mass,
-            particles: self.particles,
-        })
-    }
-}
+refine_section!(
+    RefineSection,
+    "`global.refine:` (see `sextant::localizer::RefineConfig`; defaults: its `Default`).",
+    GlobalConfig::default().refine
+);
+refine_section!(
+    TrackRefineSection,
+    "`global.track_refine:` (see `sextant::localizer::GlobalConfig::track_refine`; defaults: `RefineConfig::tracking`).",
+    GlobalConfig::default().track_refine
+);
 
 /// `global.reset:` (see `sextant::localizer::SensorResetConfig`).
 #[derive(Debug, Clone, Deserialize)]
@@ -1005,6 +1024,7 @@ impl Default for GlobalSection {
             ray_cast_below: g.ray_cast_below,
             search: SearchSection::default(),
             refine: RefineSection::default(),
+            track_refine: TrackRefineSection::default(),
             reset: ResetSection::default(),
         }
     }
@@ -1312,6 +1332,7 @@ impl ConfigFile {
                 ray_cast_below: self.global.ray_cast_below,
                 search: self.global.search.to_core(),
                 refine: self.global.refine.to_core(),
+                track_refine: self.global.track_refine.to_core(),
                 reset: self.global.reset.enabled.then_some(SensorResetConfig {
                     trigger_ratio: self.global.reset.trigger_ratio,
                     drop_per_beam: self.global.reset.drop_per_beam,
@@ -1457,6 +1478,26 @@ mod tests {
             with("velocity"),
             MotionModel::Velocity(VelocityParams::default())
         );
+    }
+
+    /// A partly written refinement section keeps its own place's defaults for the rest:
+    /// `global.track_refine` the tracking ones, `global.refine` the global ones.
+    #[test]
+    fn a_partial_refinement_section_keeps_its_own_defaults() {
+        let text = "global:\n  refine:\n    window_m: 1.0\n  track_refine:\n    window_m: 1.0\n";
+        let g = ConfigFile::parse(text)
+            .unwrap()
+            .settings()
+            .unwrap()
+            .localizer
+            .global;
+        let (global, tracking) = (g.refine.unwrap(), g.track_refine.unwrap());
+        assert_eq!(global.window_m, 1.0);
+        assert_eq!(tracking.window_m, 1.0);
+        assert_eq!(global.clusters, RefineConfig::default().clusters);
+        assert_eq!(tracking.clusters, 1);
+        assert_eq!(tracking.window_rad, RefineConfig::tracking().window_rad);
+        assert_ne!(tracking.window_rad, global.window_rad);
     }
 
     #[test]

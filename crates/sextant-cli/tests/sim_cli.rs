@@ -357,6 +357,82 @@ fn cluster_refinement_converges_sooner_on_a_race_track() {
     );
 }
 
+/// Silverstone's raceline at 8 m/s with the odometry 20 % fast (`--scenario slip`, seed
+/// 1): as the car accelerates, the cloud runs ahead onto a place along the straight that
+/// fits the scan as well as the truth does, and stays there once the scan tells them
+/// apart (max error 0.31 m at 2.3 s without refinement while tracking). Matching the cloud
+/// against the scan every 0.5 s (`global.track_refine`, the default) moves it back
+/// (0.12 m measured).
+#[test]
+fn refinement_while_tracking_leaves_a_local_optimum() {
+    let Some(dir) = shared_track("Silverstone") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let yaml = dir.join("Silverstone_map.yaml");
+    let sim = tmp.path().join("sim");
+    ok(&[
+        "simulate",
+        "--map",
+        s(&yaml),
+        "--path",
+        s(&dir.join("Silverstone_raceline.csv")),
+        "--speed",
+        "8",
+        "--duration",
+        "6",
+        "--scenario",
+        "slip",
+        "--seed",
+        "1",
+        "--out",
+        s(&sim),
+    ]);
+    let off = tmp.path().join("no_track_refine.yaml");
+    std::fs::write(&off, "global:\n  track_refine:\n    enabled: false\n").unwrap();
+    let (bag, init, truth) = (
+        sim.join("bag"),
+        sim.join("initial_pose.json"),
+        sim.join("truth.tum"),
+    );
+    let run = |config: Option<&Path>, name: &str| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "localize",
+            "--map",
+            s(&yaml),
+            "--bag",
+            s(&bag),
+            "--init-file",
+            s(&init),
+            "--truth",
+            s(&truth),
+            "--out",
+            s(&out),
+        ];
+        if let Some(c) = config {
+            args.extend(["--config", s(c)]);
+        }
+        ok(&args);
+        let moved = json(&out.join("run.json"))["localizer"]["track_refined"]
+            .as_u64()
+            .unwrap();
+        let max = json(&out.join("metrics.json"))["max_position_error_m"]
+            .as_f64()
+            .unwrap();
+        (max, moved)
+    };
+    let (with, moved) = run(None, "with");
+    let (without, moved_off) = run(Some(&off), "without");
+    assert_eq!(moved_off, 0, "refinement while tracking is off");
+    assert!(moved >= 1, "the refinement must move the cloud");
+    assert!(with <= 0.25, "with refinement: max position error {with} m");
+    assert!(
+        without > 0.25,
+        "the run must still need the refinement to test it: {without} m without, {with} m with"
+    );
+}
+
 /// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
 /// localizes it from the sequence's start: the run must trigger a sensor reset and stay
 /// within 0.25 m of the truth throughout.

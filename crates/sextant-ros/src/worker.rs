@@ -564,7 +564,9 @@ impl<O: Outputs> Worker<O> {
         // debug build). The global start runs it inside one update; a sensor reset runs it
         // beside the filter but waits for its answer `apply_after_s` (0.25 s) after the
         // scan it searched, mostly before it is done on two cores. Either would stall the
-        // worker and drop scans. Offline runs (`sextant localize`) use both.
+        // worker and drop scans. Offline runs (`sextant localize`) use both. Without the
+        // search there is no refinement either (`global.refine`, `global.track_refine`:
+        // they score on its field, built on first use).
         config.global.search = None;
         config.global.reset = None;
         // ... and weighs its global phase with the likelihood field while the set is

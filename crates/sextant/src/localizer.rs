@@ -300,6 +300,12 @@ pub struct GlobalConfig {
     /// ([`RefineConfig`]). By default on (it needs `search`, whose field it scores on).
     /// `None`: off.
     pub refine: Option<RefineConfig>,
+    /// The same refinement while tracking, of the heaviest cluster only, in a smaller
+    /// window ([`RefineConfig::tracking`]): it moves a cloud that sits on a local optimum
+    /// near the truth, which a sensor reset leaves alone (it ignores poses within
+    /// [`SensorResetConfig::min_distance_m`] of the estimate). By default on (it needs
+    /// `search`). `None`: off.
+    pub track_refine: Option<RefineConfig>,
     /// Sensor resetting while tracking: when the scan looks suspicious, search the map
     /// for poses that explain it clearly better than the estimate and go global from
     /// there. By default on. The search runs beside the filter
@@ -385,6 +391,31 @@ impl Default for RefineConfig {
 }
 
 impl RefineConfig {
+    /// The defaults of [`GlobalConfig::track_refine`]: every 0.5 s, the heaviest cluster
+    /// only, ±0.6 m on 0.1 m and ±2° on 1°, on the tracking beams; the other fields as
+    /// [`RefineConfig::default`].
+    ///
+    /// Why: on a straight whose walls are drawn as a staircase (a wall at a slant to the
+    /// grid), the scan's likelihood along the track is periodic. Measured on Budapest's
+    /// raceline at 8 m/s with the `slip` scenario (odometry 20 % fast): as the car
+    /// accelerates, the cloud runs 0.5 m ahead, one period of the pattern, where the scan
+    /// fits as well as at the truth (66 against 66 nats on 61 beams, noise-free), and it
+    /// stays there with 1 cm spread; from 5 s on the truth fits clearly better (66 against
+    /// 51), but no particle is there, and a sensor reset ignores a place 0.5 m from the
+    /// estimate. Matching the cloud's mean against the scan finds the truth on the first
+    /// scan that tells them apart (5.0 s); without it the cloud stays 0.5 m ahead until a
+    /// curve at 7.8 s. Half-width 0.6 m: a period of that pattern and some; heading ±2°:
+    /// the tracked heading is rarely further off.
+    pub fn tracking() -> Self {
+        Self {
+            clusters: 1,
+            window_m: 0.6,
+            window_rad: 2.0_f64.to_radians(),
+            step_rad: 1.0_f64.to_radians(),
+            ..Self::default()
+        }
+    }
+
     /// The first parameter out of range, as (name, rule).
     pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
@@ -589,6 +620,7 @@ impl Default for GlobalConfig {
             ray_cast_below: 10_000,
             search: Some(GlobalSearchConfig::default()),
             refine: Some(RefineConfig::default()),
+            track_refine: Some(RefineConfig::tracking()),
             reset: Some(SensorResetConfig::default()),
         }
     }
@@ -676,10 +708,14 @@ pub struct EventCounters {
     /// Scans not weighed while global because the robot had not moved enough
     /// ([`GlobalConfig::update_min_m`]).
     pub global_held: u64,
-    /// Cluster refinements run while global ([`RefineConfig`]).
+    /// Cluster refinements run while global ([`GlobalConfig::refine`]).
     pub refinements: u64,
     /// Clusters moved by them (a better pose found), summed over the refinements.
     pub refined_clusters: u64,
+    /// Refinements run while tracking ([`GlobalConfig::track_refine`]).
+    pub track_refinements: u64,
+    /// Of those, the ones that moved the cloud (a better pose found).
+    pub track_refined: u64,
     /// Global phases started over because nothing fitted ([`GlobalConfig::restart_after_s`]).
     pub global_restarts: u64,
     /// Sensor-reset searches run on suspicious scans ([`SensorResetConfig`]).
@@ -847,7 +883,8 @@ pub struct Localizer {
     global_motion: Option<(f64, f64)>,
     /// This scan is weighed with the global field ([`GlobalConfig::ray_cast_below`]).
     global_weighs_field: bool,
-    /// When this global phase's clusters were last refined (or the phase was seeded).
+    /// When the clusters were last refined (or the global phase was seeded, or tracking
+    /// began: the first refinement comes one interval later).
     last_refine: Option<Stamp>,
     /// Since when this global phase's estimate has explained too little
     /// ([`GlobalConfig::restart_after_s`]).
@@ -952,11 +989,16 @@ impl Localizer {
         if let Some(Err((field, reason))) = config.odom_scale.map(|c| c.validate()) {
             return bad(field, reason);
         }
-        if let Some((field, rule)) = config.global.refine.and_then(|c| c.invalid()) {
-            return Err(LocalizerError::Config {
-                field: "global.refine",
-                reason: format!("`{field}` must be {rule}"),
-            });
+        for (name, refine) in [
+            ("global.refine", config.global.refine),
+            ("global.track_refine", config.global.track_refine),
+        ] {
+            if let Some((field, rule)) = refine.and_then(|c| c.invalid()) {
+                return Err(LocalizerError::Config {
+                    field: name,
+                    reason: format!("`{field}` must be {rule}"),
+                });
+            }
         }
         if let Some((field, rule)) = config.global.reset.and_then(|c| c.invalid()) {
             return Err(LocalizerError::Config {
@@ -1343,11 +1385,18 @@ impl Localizer {
         ResetStep::Reset
     }
 
-    /// While global, every [`RefineConfig::interval_s`]: the heaviest clusters matched
-    /// against the current scan. True when particles were added.
+    /// Every [`RefineConfig::interval_s`]: the heaviest clusters matched against the
+    /// current scan, with [`GlobalConfig::refine`] while global and
+    /// [`GlobalConfig::track_refine`] while tracking. True when particles were added.
     fn refine_clusters(&mut self, stamp: Stamp) -> bool {
         use rayon::prelude::*;
-        let Some(rc) = self.config.global.refine else {
+        let global = self.global_phase;
+        let refine = if global {
+            self.config.global.refine
+        } else {
+            self.config.global.track_refine
+        };
+        let Some(rc) = refine else {
             return false;
         };
         let Some(t) = self.last_refine.filter(|&t| stamp >= t) else {
@@ -1375,7 +1424,11 @@ impl Localizer {
         if used == 0 {
             return false;
         }
-        self.counters.refinements += 1;
+        if global {
+            self.counters.refinements += 1;
+        } else {
+            self.counters.track_refinements += 1;
+        }
         let base_from_laser = self.config.base_from_laser;
         let score = |p: Pose2| field.log_likelihood(p.compose(base_from_laser), &angles, &ranges);
         let n_xy = (rc.window_m / rc.step_m).round() as i64;
@@ -1415,7 +1468,11 @@ impl Localizer {
                 (best.0 > own + bar).then_some((best.1, rc.mass * c.weight))
             })
             .collect();
-        self.counters.refined_clusters += centres.len() as u64;
+        if global {
+            self.counters.refined_clusters += centres.len() as u64;
+        } else {
+            self.counters.track_refined += centres.len() as u64;
+        }
         let added = self
             .filter
             .add_around(&centres, search.config().sigma, rc.particles);
@@ -1798,7 +1855,7 @@ impl Localizer {
             let (resampled, injected) = self.resample(report.ess, health);
             report.resampled = resampled;
             report.injected_fraction = injected;
-            if self.global_phase && self.refine_clusters(scan.stamp) {
+            if self.refine_clusters(scan.stamp) {
                 report.particles = self.filter.particles().len();
             }
             let reset =

@@ -1002,9 +1002,14 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
     // and the phase keeps at least `global.min_particles` (4000): hand over at that
     // floor, so that the phase shows both sensors.
     let ray_cast_below = 4000;
+    // Without refinement while tracking: with it this phase ends on its first scan (one
+    // cluster takes the weight at once; recovered all the same), and shows one sensor only.
     let (results, after, kidnap_s, loc) = run_kidnap_with(
         Some(sextant::localizer::SensorResetConfig::default()),
-        |c| c.global.ray_cast_below = ray_cast_below,
+        |c| {
+            c.global.ray_cast_below = ray_cast_below;
+            c.global.track_refine = None;
+        },
     );
     // The search finds the better explanation and the filter goes global.
     assert!(loc.counters().sensor_resets >= 1, "{:?}", loc.counters());

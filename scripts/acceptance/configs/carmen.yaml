@@ -24,6 +24,9 @@
 # stays within 0.25 m except at the reference's own one-scan jumps. Raising alpha_max
 # leaves every other reading's likelihood ratio between particles unchanged (the mixture
 # is renormalised), so the other logs move by at most 0.0015 m.
+# No refinement while tracking (global.track_refine): at this squash the particles it adds
+# live on for many scans beside the cloud; with it csail went 0.0485 -> 0.0507 m, the
+# infinite corridor 0.0525 -> 0.0533, intel 0.0392 -> 0.0398, 079's max 0.16 -> 0.29 m.
 filter:
   particles: 2000
   beams: 121
@@ -44,4 +47,6 @@ recovery:
 global:
   reinit_after_lost_s: null
   reset:
+    enabled: false
+  track_refine:
     enabled: false

@@ -353,6 +353,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "skipped_scans": c.skipped_scans, "reset_searches": c.reset_searches,
             "sensor_resets": c.sensor_resets, "global_restarts": c.global_restarts,
             "refinements": c.refinements, "refined_clusters": c.refined_clusters,
+            "track_refinements": c.track_refinements, "track_refined": c.track_refined,
             "informative_beams": c.informative_beams,
             "global_held": c.global_held,
         },
