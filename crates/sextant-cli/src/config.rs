@@ -633,60 +633,77 @@ impl Default for ScaleEstimationSection {
     }
 }
 
-/// KLD settings (`kld:` and `global.kld:`).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct KldSection {
-    /// Adaptive count in tracking. Default true (false: a fixed `filter.particles`); ignored
-    /// under `global:`.
-    pub enabled: bool,
-    /// Fewest particles. Default 300 (500 under `global:`).
-    pub min_particles: usize,
-    /// Most particles. Default 2000 (60000 under `global:`).
-    pub max_particles: usize,
-    /// ε, K-L bound. Default 0.05.
-    pub epsilon: f64,
-    /// 1 − δ. Default 0.99.
-    pub quantile_p: f64,
-    /// Histogram bin in x and y, m. Default 0.5.
-    pub bin_xy_m: f64,
-    /// Histogram bin in heading, degrees. Default 10.
-    pub bin_theta_deg: f64,
+/// Declares a KLD section (`kld:`, `global.kld:`): the same keys, each section with its
+/// own defaults, so that a partly written `global.kld:` keeps the global counts (60 000
+/// particles at most) for the keys it leaves out instead of the tracking ones (2000).
+macro_rules! kld_section {
+    ($name:ident, $doc:literal, $defaults:expr) => {
+        #[doc = $doc]
+        #[derive(Debug, Clone, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
+        pub struct $name {
+            /// Adaptive count in tracking (false: a fixed `filter.particles`); ignored
+            /// under `global:`.
+            pub enabled: bool,
+            /// Fewest particles.
+            pub min_particles: usize,
+            /// Most particles.
+            pub max_particles: usize,
+            /// ε, K-L bound.
+            pub epsilon: f64,
+            /// 1 − δ.
+            pub quantile_p: f64,
+            /// Histogram bin in x and y, m.
+            pub bin_xy_m: f64,
+            /// Histogram bin in heading, degrees.
+            pub bin_theta_deg: f64,
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                let (k, enabled): (KldConfig, bool) = $defaults;
+                Self {
+                    enabled,
+                    min_particles: k.min_particles,
+                    max_particles: k.max_particles,
+                    epsilon: k.epsilon,
+                    quantile_p: k.quantile_p,
+                    bin_xy_m: k.bins.xy_m,
+                    bin_theta_deg: k.bins.theta_rad.to_degrees(),
+                }
+            }
+        }
+
+        impl $name {
+            fn to_core(&self) -> KldConfig {
+                KldConfig {
+                    min_particles: self.min_particles,
+                    max_particles: self.max_particles,
+                    epsilon: self.epsilon,
+                    quantile_p: self.quantile_p,
+                    bins: BinSize {
+                        xy_m: self.bin_xy_m,
+                        theta_rad: self.bin_theta_deg.to_radians(),
+                    },
+                }
+            }
+        }
+    };
 }
 
-impl KldSection {
-    fn from_core(k: KldConfig, enabled: bool) -> Self {
-        Self {
-            enabled,
-            min_particles: k.min_particles,
-            max_particles: k.max_particles,
-            epsilon: k.epsilon,
-            quantile_p: k.quantile_p,
-            bin_xy_m: k.bins.xy_m,
-            bin_theta_deg: k.bins.theta_rad.to_degrees(),
-        }
-    }
-
-    fn to_core(&self) -> KldConfig {
-        KldConfig {
-            min_particles: self.min_particles,
-            max_particles: self.max_particles,
-            epsilon: self.epsilon,
-            quantile_p: self.quantile_p,
-            bins: BinSize {
-                xy_m: self.bin_xy_m,
-                theta_rad: self.bin_theta_deg.to_radians(),
-            },
-        }
-    }
-}
-
-impl Default for KldSection {
-    fn default() -> Self {
+kld_section!(
+    KldSection,
+    "`kld:` (defaults: `LocalizerConfig::default().kld`).",
+    {
         let d = LocalizerConfig::default();
-        Self::from_core(d.kld.unwrap_or_default(), d.kld.is_some())
+        (d.kld.unwrap_or_default(), d.kld.is_some())
     }
-}
+);
+kld_section!(
+    GlobalKldSection,
+    "`global.kld:` (defaults: `GlobalConfig::default().kld`).",
+    (GlobalConfig::default().kld, true)
+);
 
 /// `recovery:`.
 #[derive(Debug, Clone, Deserialize)]
@@ -746,7 +763,7 @@ pub struct GlobalSection {
     /// Particles at a global (re-)initialisation. Default 60000.
     pub particles: usize,
     /// KLD while global (`enabled` is ignored).
-    pub kld: KldSection,
+    pub kld: GlobalKldSection,
     /// Re-initialise globally after `lost` this long, s; `null` never. Default 0.5.
     pub reinit_after_lost_s: Option<f64>,
     /// ... and for at least this many consecutive scans. Default 10.
@@ -1010,7 +1027,7 @@ impl Default for GlobalSection {
         let g = GlobalConfig::default();
         Self {
             particles: g.particles,
-            kld: KldSection::from_core(g.kld, true),
+            kld: GlobalKldSection::default(),
             reinit_after_lost_s: g.reinit_after_lost_s,
             reinit_min_lost_scans: g.reinit_min_lost_scans,
             restart_after_s: g.restart_after_s,
@@ -1478,6 +1495,23 @@ mod tests {
             with("velocity"),
             MotionModel::Velocity(VelocityParams::default())
         );
+    }
+
+    /// A partly written `global.kld:` keeps the global counts for the keys it leaves out
+    /// (it took the tracking ones, 400 to 2000 particles, before).
+    #[test]
+    fn a_partial_global_kld_section_keeps_the_global_counts() {
+        let text = "global:\n  kld:\n    epsilon: 0.1\n";
+        let s = ConfigFile::parse(text)
+            .unwrap()
+            .settings()
+            .unwrap()
+            .localizer;
+        let global = GlobalConfig::default().kld;
+        assert_eq!(s.global.kld.epsilon, 0.1);
+        assert_eq!(s.global.kld.max_particles, global.max_particles);
+        assert_eq!(s.global.kld.min_particles, global.min_particles);
+        assert_ne!(Some(global.max_particles), s.kld.map(|k| k.max_particles));
     }
 
     /// A partly written refinement section keeps its own place's defaults for the rest:
