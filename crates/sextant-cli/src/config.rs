@@ -404,6 +404,9 @@ pub struct SensorSection {
     pub model: SensorKind,
     /// Likelihood-field parameters (used with `likelihood_field`).
     pub likelihood_field: FieldSection,
+    /// How far behind its cell's boundary a wall's surface lies, map cells: returns are
+    /// shortened by this before either model sees them. Default 0.
+    pub surface_depth_cells: f64,
 }
 
 impl Default for SensorSection {
@@ -415,6 +418,7 @@ impl Default for SensorSection {
         Self {
             model,
             likelihood_field: FieldSection::from_core(field),
+            surface_depth_cells: LocalizerConfig::default().surface_depth_cells,
         }
     }
 }
@@ -1268,6 +1272,7 @@ impl ConfigFile {
         let b = &self.beam_model;
         let h = &self.health;
         let localizer = LocalizerConfig {
+            surface_depth_cells: self.sensor_model.surface_depth_cells,
             filter: FilterConfig {
                 particles: self.filter.particles,
                 beams: self.filter.beams,

@@ -121,6 +121,22 @@ pub struct LocalizerConfig {
     pub max_range_m: f64,
     /// Unknown cells stop rays. By default false.
     pub unknown_blocks: bool,
+    /// How far behind its cell's boundary a wall's surface lies, in map cells: every
+    /// return is shortened by this much (never below the scan's minimum) before either
+    /// sensor model sees it. By default 0: the surface is the boundary, as ray casting
+    /// reports it (../CONTRACT.md).
+    ///
+    /// Why: where a map's occupied cell marks a wall, the surface lies somewhere inside
+    /// it, on average half a cell in. The f1tenth_gym LiDAR marches to about there: on
+    /// its Spielberg bag, at the true pose, its returns are 0.036 m longer than the exact
+    /// cast on average (median 0.032 m; 0.058 m cells). Measured (issue 5 note, seeds 0–9
+    /// of each shared f1tenth bag, 0.5 cells): Spielberg APE 0.011–0.014 m on 9 seeds
+    /// against the default's 0.014–0.016 m on 8 (the others 0.043–0.045 m either way),
+    /// Levine 0.010–0.012 m against 0.017–0.020 m. On the
+    /// CARMEN logs 0.5 cells (carmen.yaml) moved intel 0.0392 → 0.0353 m and csail 0.0485
+    /// → 0.0434 m. It stays 0 by default because Sextant's own simulator casts to the
+    /// boundary: with 0.5 against it, Levine kidnap fell from 18 to 17 of 20.
+    pub surface_depth_cells: f64,
     /// Sensor-table cell, metres. By default `None`: one map cell.
     pub table_cell_m: Option<f64>,
     /// Mounting of the LiDAR, `base_from_laser`. By default the identity.
@@ -643,6 +659,7 @@ impl Default for LocalizerConfig {
             backend: Backend::default(),
             max_range_m: 30.0,
             unknown_blocks: false,
+            surface_depth_cells: 0.0,
             table_cell_m: None,
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,
@@ -985,6 +1002,11 @@ impl Localizer {
         }
         if !(config.max_extrapolation_s >= 0.0) {
             return bad("max_extrapolation_s", "must be >= 0");
+        }
+        if !(config.surface_depth_cells.is_finite()
+            && (0.0..=10.0).contains(&config.surface_depth_cells))
+        {
+            return bad("surface_depth_cells", "must be in [0, 10]");
         }
         if let Some(Err((field, reason))) = config.odom_scale.map(|c| c.validate()) {
             return bad(field, reason);
@@ -2219,8 +2241,16 @@ impl Localizer {
         if let (Some(params), false) = (self.config.informative_beams, self.global_phase) {
             self.add_informative_beams(scan, &mut selected, &params, range_min, range_max);
         }
+        let depth_m = self.config.surface_depth_cells * self.grid.geometry().resolution_m();
         for i in selected {
             let r = scan.ranges_m[i] as f64;
+            // A return ends behind the cell boundary the casters report (NaN and the
+            // no-return value pass unchanged).
+            let r = if depth_m > 0.0 && r >= range_min && r < range_max {
+                (r - depth_m).max(range_min)
+            } else {
+                r
+            };
             let z = if r.is_nan() {
                 counts.nan += 1;
                 continue;

@@ -269,6 +269,35 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
     assert_eq!(loc.counters().sensor_resets, 0, "{:?}", loc.counters());
 }
 
+/// Returns that end half a cell behind the cell boundary (a wall's surface inside its
+/// cell, as f1tenth_gym's LiDAR sees it) are taken back to the boundary by
+/// `surface_depth_cells` 0.5: the track is then closer to the truth than when the filter
+/// reads them as they are.
+#[test]
+fn a_surface_inside_its_cells_is_taken_off_the_returns() {
+    let mut s = make_stream(20.0, Pose2::IDENTITY, 3);
+    let depth_m = (0.5 * world_map().geometry().resolution_m()) as f32;
+    for scan in &mut s.scans {
+        for r in scan.ranges_m.iter_mut().filter(|r| **r < 30.0) {
+            *r += depth_m;
+        }
+    }
+    let rms = |depth_cells: f64| {
+        let mut c = config(Pose2::IDENTITY);
+        c.surface_depth_cells = depth_cells;
+        let mut loc = Localizer::new(&world_map(), c, 7).unwrap();
+        loc.initialize(truth_at(0.0).0, [0.05, 0.05, 0.02], Stamp(0));
+        let errs = errors(&run_sequential(&mut loc, &s), &s);
+        (errs.iter().map(|e| e.1 * e.1).sum::<f64>() / errs.len() as f64).sqrt()
+    };
+    let (with, without) = (rms(0.5), rms(0.0));
+    eprintln!("position RMSE {with} m with the depth, {without} m without");
+    assert!(with < 0.8 * without, "{with} m with, {without} m without");
+    let mut bad = config(Pose2::IDENTITY);
+    bad.surface_depth_cells = f64::NAN;
+    assert!(Localizer::new(&world_map(), bad, 7).is_err());
+}
+
 #[test]
 fn learns_a_twenty_percent_odometry_scale_error() {
     // The odometry reports 1.2 times the true motion: the scale to learn is 1 / 1.2.
