@@ -369,57 +369,14 @@ fn refinement_while_tracking_leaves_a_local_optimum() {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
-    let yaml = dir.join("Silverstone_map.yaml");
     let sim = tmp.path().join("sim");
-    ok(&[
-        "simulate",
-        "--map",
-        s(&yaml),
-        "--path",
-        s(&dir.join("Silverstone_raceline.csv")),
-        "--speed",
-        "8",
-        "--duration",
-        "6",
-        "--scenario",
-        "slip",
-        "--seed",
-        "1",
-        "--out",
-        s(&sim),
-    ]);
+    let yaml = simulate_raceline(&dir, "Silverstone", "slip", "1", "6", &sim);
     let off = tmp.path().join("no_track_refine.yaml");
     std::fs::write(&off, "global:\n  track_refine:\n    enabled: false\n").unwrap();
-    let (bag, init, truth) = (
-        sim.join("bag"),
-        sim.join("initial_pose.json"),
-        sim.join("truth.tum"),
-    );
     let run = |config: Option<&Path>, name: &str| {
-        let out = tmp.path().join(name);
-        let mut args = vec![
-            "localize",
-            "--map",
-            s(&yaml),
-            "--bag",
-            s(&bag),
-            "--init-file",
-            s(&init),
-            "--truth",
-            s(&truth),
-            "--out",
-            s(&out),
-        ];
-        if let Some(c) = config {
-            args.extend(["--config", s(c)]);
-        }
-        ok(&args);
-        let moved = json(&out.join("run.json"))["localizer"]["track_refined"]
-            .as_u64()
-            .unwrap();
-        let max = json(&out.join("metrics.json"))["max_position_error_m"]
-            .as_f64()
-            .unwrap();
+        let (run, metrics) = localize_sequence(&yaml, &sim, config, &tmp.path().join(name));
+        let moved = run["localizer"]["track_refined"].as_u64().unwrap();
+        let max = metrics["max_position_error_m"].as_f64().unwrap();
         (max, moved)
     };
     let (with, moved) = run(None, "with");
@@ -433,16 +390,17 @@ fn refinement_while_tracking_leaves_a_local_optimum() {
     );
 }
 
-/// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
-/// localizes it from the sequence's start: the run must trigger a sensor reset and stay
-/// within 0.25 m of the truth throughout.
-fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str) {
-    let Some(dir) = shared_track(track) else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
+/// Simulates `track`'s raceline (in the shared folder `dir`) at 8 m/s with `scenario`
+/// into `sim`; returns the map's yaml.
+fn simulate_raceline(
+    dir: &Path,
+    track: &str,
+    scenario: &str,
+    seed: &str,
+    duration: &str,
+    sim: &Path,
+) -> PathBuf {
     let yaml = dir.join(format!("{track}_map.yaml"));
-    let sim = tmp.path().join("sim");
     ok(&[
         "simulate",
         "--map",
@@ -454,33 +412,64 @@ fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str) {
         "--duration",
         duration,
         "--scenario",
-        "obstacles",
+        scenario,
         "--seed",
         seed,
         "--out",
-        s(&sim),
+        s(sim),
     ]);
-    let out = tmp.path().join("loc");
-    ok(&[
+    yaml
+}
+
+/// Localizes the sequence `sim` on `yaml` from its start (with `config` if given) into
+/// `out`; returns its run.json and metrics.json.
+fn localize_sequence(
+    yaml: &Path,
+    sim: &Path,
+    config: Option<&Path>,
+    out: &Path,
+) -> (serde_json::Value, serde_json::Value) {
+    let (bag, init, truth) = (
+        sim.join("bag"),
+        sim.join("initial_pose.json"),
+        sim.join("truth.tum"),
+    );
+    let mut args = vec![
         "localize",
         "--map",
-        s(&yaml),
+        s(yaml),
         "--bag",
-        s(&sim.join("bag")),
+        s(&bag),
         "--init-file",
-        s(&sim.join("initial_pose.json")),
+        s(&init),
         "--truth",
-        s(&sim.join("truth.tum")),
+        s(&truth),
         "--out",
-        s(&out),
-    ]);
-    let run = json(&out.join("run.json"));
+        s(out),
+    ];
+    if let Some(c) = config {
+        args.extend(["--config", s(c)]);
+    }
+    ok(&args);
+    (json(&out.join("run.json")), json(&out.join("metrics.json")))
+}
+
+/// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
+/// localizes it from the sequence's start: the run must trigger a sensor reset and stay
+/// within 0.25 m of the truth throughout.
+fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str) {
+    let Some(dir) = shared_track(track) else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = tmp.path().join("sim");
+    let yaml = simulate_raceline(&dir, track, "obstacles", seed, duration, &sim);
+    let (run, metrics) = localize_sequence(&yaml, &sim, None, &tmp.path().join("loc"));
     assert!(
         run["localizer"]["sensor_resets"].as_u64().unwrap() >= 1,
         "the scenario must still trigger a reset to test it: {}",
         run["localizer"]
     );
-    let metrics = json(&out.join("metrics.json"));
     let max = metrics["max_position_error_m"].as_f64().unwrap();
     assert!(max <= 0.25, "{track}: max position error {max} m");
 }
