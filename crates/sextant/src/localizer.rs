@@ -128,8 +128,8 @@ pub struct LocalizerConfig {
     ///
     /// Why: where a map's occupied cell marks a wall, the surface lies somewhere inside
     /// it, on average half a cell in. The f1tenth_gym LiDAR marches to about there: on
-    /// its Spielberg bag, at the true pose, its returns are 0.036 m longer than the exact
-    /// cast on average (median 0.032 m; 0.058 m cells). Measured (issue 5 note, seeds 0–9
+    /// its Spielberg bag's first scan, from the true pose, its returns are 0.036 m longer
+    /// than the exact cast on average (median 0.032 m over 60 beams; 0.058 m cells). Measured (issue 5 note, seeds 0–9
     /// of each shared f1tenth bag, 0.5 cells): Spielberg APE 0.011–0.014 m on 9 seeds
     /// against the default's 0.014–0.016 m on 8 (the others 0.043–0.045 m either way),
     /// Levine 0.010–0.012 m against 0.017–0.020 m. On the
