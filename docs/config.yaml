@@ -55,7 +55,7 @@ motion:
 
 sensor_model:
   model: beam                  # beam (the seed's model: ray casting, beam_model + ray_casting) | likelihood_field
-  surface_depth_cells: 0.0     # returns are shortened by this many map cells before either model sees them: a wall's surface lies inside its occupied cell (about 0.5 in SLAM maps and f1tenth_gym's LiDAR; 0: at the boundary, as ray casting reports it and Sextant's simulator casts)
+  surface_depth_cells: 0.5     # returns are shortened by this many map cells before either model sees them: a wall's surface lies inside its occupied cell (about 0.5 in SLAM maps, f1tenth_gym's LiDAR and Sextant's simulator; 0: at the boundary, as ray casting reports it)
   likelihood_field:            # used with model: likelihood_field (no ray casting); z_max = ray_casting.max_range_m
     z_hit: 0.5
     z_rand: 0.5

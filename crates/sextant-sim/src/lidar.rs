@@ -4,7 +4,9 @@
 //! `Δ = fov / (n − 1)` (first and last beam at ±fov/2, as the shared sequences). The exact
 //! range `d_i` is [`sextant::raycast::ExactCaster`] from `map_from_laser = map_from_base ·
 //! base_from_laser` in the **world** grid (which may hold obstacles the localizer's map
-//! lacks). Each beam then, independently:
+//! lacks), lengthened by the surface depth (`surface_depth_cells` map cells) when it
+//! hits a wall: the caster stops where the ray enters the occupied cell (../CONTRACT.md),
+//! the simulated wall's surface lies that far inside it. Each beam then, independently:
 //! - drops out with probability `dropout_p`: it reads `range_max` (no return, as
 //!   f1tenth_gym reports it);
 //! - else is a spurious short return with probability `spurious_p`: uniform in
@@ -50,6 +52,15 @@ pub struct LidarConfig {
     pub spurious_p: f64,
     /// Unknown cells stop beams. By default false (unknown is free, ../CONTRACT.md).
     pub unknown_blocks: bool,
+    /// How far inside its occupied cell a wall's surface lies, in world cells: a return
+    /// reads the cast distance to the cell boundary plus this many cells. By default 0.5,
+    /// about the mean depth of f1tenth_gym's LiDAR (it marches a distance transform
+    /// measured between cell centres and stops inside the first occupied cell, up to a
+    /// cell deep: on the shared Spielberg bag's first scan its returns are 0.036 m longer
+    /// than the exact cast, on 0.058 m cells) and of a SLAM map, whose occupied cell is
+    /// the one a laser hit fell in. The localizer's
+    /// `surface_depth_cells` has the same default, so the two agree out of the box.
+    pub surface_depth_cells: f64,
 }
 
 impl Default for LidarConfig {
@@ -64,6 +75,7 @@ impl Default for LidarConfig {
             dropout_p: 0.0,
             spurious_p: 0.0,
             unknown_blocks: false,
+            surface_depth_cells: 0.5,
         }
     }
 }
@@ -93,6 +105,13 @@ impl LidarConfig {
         check_non_negative("lidar.range_sigma_m", self.range_sigma_m)?;
         check_probability("lidar.dropout_p", self.dropout_p)?;
         check_probability("lidar.spurious_p", self.spurious_p)?;
+        check_non_negative("lidar.surface_depth_cells", self.surface_depth_cells)?;
+        if self.surface_depth_cells > 10.0 {
+            return Err(SimError::config(
+                "lidar.surface_depth_cells",
+                "must be <= 10",
+            ));
+        }
         Ok(())
     }
 
@@ -130,6 +149,8 @@ pub struct LidarSim {
     config: LidarConfig,
     caster: ExactCaster,
     angles_rad: Vec<f64>,
+    /// `surface_depth_cells` × the world's cell size, metres.
+    surface_depth_m: f64,
 }
 
 impl LidarSim {
@@ -147,6 +168,7 @@ impl LidarSim {
             config,
             caster,
             angles_rad: config.beam_angles_rad(),
+            surface_depth_m: config.surface_depth_cells * world.geometry().resolution_m(),
         })
     }
 
@@ -155,12 +177,22 @@ impl LidarSim {
         &self.config
     }
 
-    /// The exact range of every beam from `map_from_laser`, metres.
+    /// The noise-free range of every beam from `map_from_laser`, metres: the exact cast
+    /// plus the surface depth for a beam that hits a wall, `range_max` for one that does
+    /// not (or whose surface lies beyond it).
     pub fn exact_ranges(&self, map_from_laser: Pose2) -> Vec<f64> {
         let origin = map_from_laser.translation();
+        let range_max = self.config.range_max_m;
         self.angles_rad
             .iter()
-            .map(|a| self.caster.cast(origin, map_from_laser.theta + a))
+            .map(|a| {
+                let d = self.caster.cast(origin, map_from_laser.theta + a);
+                if d < range_max {
+                    (d + self.surface_depth_m).min(range_max)
+                } else {
+                    d
+                }
+            })
             .collect()
     }
 
@@ -229,9 +261,11 @@ mod tests {
     }
 
     #[test]
-    fn noiseless_scan_equals_exact_caster_from_laser_pose() {
+    fn noiseless_scan_equals_exact_caster_from_laser_pose_plus_surface_depth() {
         let grid = room();
         let cfg = LidarConfig::default().noiseless();
+        // Half a 0.05 m cell: every beam of the closed room hits a wall.
+        let depth_m = 0.025;
         let lidar = LidarSim::new(&grid, cfg).unwrap();
         let caster = ExactCaster::new(
             &grid,
@@ -253,7 +287,7 @@ mod tests {
                 map_from_laser.translation(),
                 map_from_laser.theta + scan.beam_angle_rad(i),
             );
-            assert_eq!(r, exact as f32, "beam {i}");
+            assert_eq!(r, (exact + depth_m) as f32, "beam {i}");
         }
     }
 
@@ -349,6 +383,14 @@ mod tests {
             },
             LidarConfig {
                 range_sigma_m: f64::NAN,
+                ..LidarConfig::default()
+            },
+            LidarConfig {
+                surface_depth_cells: -0.1,
+                ..LidarConfig::default()
+            },
+            LidarConfig {
+                surface_depth_cells: f64::NAN,
                 ..LidarConfig::default()
             },
         ] {

@@ -73,7 +73,7 @@ fn recording_layout() {
 }
 
 #[test]
-fn noiseless_scans_equal_the_exact_caster_from_the_laser_pose() {
+fn noiseless_scans_equal_the_exact_caster_from_the_laser_pose_behind_the_surface_depth() {
     let (grid, centerline) = track();
     let mut config = racing(2.5);
     config.lidar = config.lidar.noiseless();
@@ -88,6 +88,8 @@ fn noiseless_scans_equal_the_exact_caster_from_the_laser_pose() {
     )
     .unwrap();
     assert_eq!(out.recording.base_from_laser, Pose2::new(0.27, 0.0, 0.0));
+    let depth_m = config.lidar.surface_depth_cells * grid.geometry().resolution_m();
+    assert!(depth_m > 0.0);
     for (scan, truth) in scans(&out).iter().zip(&out.recording.truth) {
         let map_from_laser = truth.pose * out.recording.base_from_laser;
         for (i, &r) in scan.ranges_m.iter().enumerate() {
@@ -95,7 +97,12 @@ fn noiseless_scans_equal_the_exact_caster_from_the_laser_pose() {
                 map_from_laser.translation(),
                 map_from_laser.theta + scan.beam_angle_rad(i),
             );
-            assert_eq!(r, exact as f32, "scan {:?} beam {i}", scan.stamp);
+            let expected = if exact < 30.0 {
+                (exact + depth_m).min(30.0)
+            } else {
+                exact
+            };
+            assert_eq!(r, expected as f32, "scan {:?} beam {i}", scan.stamp);
         }
     }
 }

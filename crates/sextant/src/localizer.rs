@@ -123,19 +123,19 @@ pub struct LocalizerConfig {
     pub unknown_blocks: bool,
     /// How far behind its cell's boundary a wall's surface lies, in map cells: every
     /// return is shortened by this much (never below the scan's minimum) before either
-    /// sensor model sees it. By default 0: the surface is the boundary, as ray casting
-    /// reports it (../CONTRACT.md).
+    /// sensor model sees it. By default 0.5. 0 reads returns as ray casting reports
+    /// them (to the boundary, ../CONTRACT.md).
     ///
     /// Why: where a map's occupied cell marks a wall, the surface lies somewhere inside
-    /// it, on average half a cell in. The f1tenth_gym LiDAR marches to about there: on
-    /// its Spielberg bag's first scan, from the true pose, its returns are 0.036 m longer
-    /// than the exact cast on average (median 0.032 m over 60 beams; 0.058 m cells). Measured (issue 5 note, seeds 0–9
-    /// of each shared f1tenth bag, 0.5 cells): Spielberg APE 0.011–0.014 m on 9 seeds
-    /// against the default's 0.014–0.016 m on 8 (the others 0.043–0.045 m either way),
-    /// Levine 0.010–0.012 m against 0.017–0.020 m. On the
-    /// CARMEN logs 0.5 cells (carmen.yaml) moved intel 0.0392 → 0.0353 m and csail 0.0485
-    /// → 0.0434 m. It stays 0 by default because Sextant's own simulator casts to the
-    /// boundary: with 0.5 against it, Levine kidnap fell from 18 to 17 of 20.
+    /// it, on average half a cell in (a SLAM map marks the cell a laser hit fell in). The
+    /// f1tenth_gym LiDAR marches to about there: on its Spielberg bag's first scan, from
+    /// the true pose, its returns are 0.036 m longer than the exact cast on average
+    /// (median 0.032 m over 60 beams; 0.058 m cells). Sextant's simulator puts its walls
+    /// as deep (`sextant_sim::LidarConfig::surface_depth_cells`, 0.5). Measured on the
+    /// shared f1tenth bags, seeds 0–9: Spielberg APE 0.011–0.015 m on 9 seeds against
+    /// 0.014–0.016 m on 8 with 0 (the others 0.043–0.045 m either way), Levine
+    /// 0.010–0.012 m against 0.017–0.020 m; on the CARMEN logs intel 0.0392 → 0.0353 m
+    /// and csail 0.0485 → 0.0434 m.
     pub surface_depth_cells: f64,
     /// Sensor-table cell, metres. By default `None`: one map cell.
     pub table_cell_m: Option<f64>,
@@ -659,7 +659,7 @@ impl Default for LocalizerConfig {
             backend: Backend::default(),
             max_range_m: 30.0,
             unknown_blocks: false,
-            surface_depth_cells: 0.0,
+            surface_depth_cells: 0.5,
             table_cell_m: None,
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,

@@ -24,8 +24,8 @@
 # stays within 0.25 m except at the reference's own one-scan jumps. Raising alpha_max
 # leaves every other reading's likelihood ratio between particles unchanged (the mixture
 # is renormalised), so the other logs move by at most 0.0015 m.
-# Surfaces half a cell inside their occupied cells (sensor_model.surface_depth_cells 0.5:
-# GMapping marks the cell an endpoint falls in): intel 0.0392 -> 0.0353 m, aces 0.0444 ->
+# Surfaces half a cell inside their occupied cells (sensor_model.surface_depth_cells 0.5,
+# now the default; GMapping marks the cell an endpoint falls in): intel 0.0392 -> 0.0353 m, aces 0.0444 ->
 # 0.0441, csail 0.0485 -> 0.0434, 079 0.0422 -> 0.0405, corridor 0.0525 -> 0.0528, campus
 # 0.1202 -> 0.1188, and the along-track mean error of intel and csail from -0.015 / -0.012 m
 # to -0.005 / +0.000.
@@ -44,8 +44,6 @@ motion:
                reverse_fraction: 0.1, reverse_max_m: 0.3}
 ray_casting:
   max_range_m: 40.0
-sensor_model:
-  surface_depth_cells: 0.5
 beam_model:
   alpha_max: 0.4
   sigma_hit_m: 0.1

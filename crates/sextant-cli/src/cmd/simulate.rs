@@ -323,6 +323,7 @@ fn meta_json(
             "dropout_p": l.dropout_p,
             "spurious_p": l.spurious_p,
             "unknown_blocks": l.unknown_blocks,
+            "surface_depth_cells": l.surface_depth_cells,
         },
         "odometry": {
             "rate_hz": o.rate_hz,
