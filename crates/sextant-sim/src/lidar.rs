@@ -58,8 +58,8 @@ pub struct LidarConfig {
     /// measured between cell centres and stops inside the first occupied cell, up to a
     /// cell deep: on the shared Spielberg bag's first scan its returns are 0.036 m longer
     /// than the exact cast, on 0.058 m cells) and of a SLAM map, whose occupied cell is
-    /// the one a laser hit fell in. The localizer's
-    /// `surface_depth_cells` has the same default, so the two agree out of the box.
+    /// the one a laser hit fell in. The localizer's `surface_depth_cells` has the same
+    /// default, so the two agree out of the box.
     pub surface_depth_cells: f64,
 }
 

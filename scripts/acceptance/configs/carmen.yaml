@@ -25,10 +25,10 @@
 # leaves every other reading's likelihood ratio between particles unchanged (the mixture
 # is renormalised), so the other logs move by at most 0.0015 m.
 # Surfaces half a cell inside their occupied cells (sensor_model.surface_depth_cells 0.5,
-# now the default; GMapping marks the cell an endpoint falls in): intel 0.0392 -> 0.0353 m, aces 0.0444 ->
-# 0.0441, csail 0.0485 -> 0.0434, 079 0.0422 -> 0.0405, corridor 0.0525 -> 0.0528, campus
-# 0.1202 -> 0.1188, and the along-track mean error of intel and csail from -0.015 / -0.012 m
-# to -0.005 / +0.000.
+# now the default; GMapping marks the cell an endpoint falls in): intel 0.0392 -> 0.0353
+# m, aces 0.0444 -> 0.0441, csail 0.0485 -> 0.0434, 079 0.0422 -> 0.0405, corridor 0.0525
+# -> 0.0528, campus 0.1202 -> 0.1188, and the along-track mean error of intel and csail
+# from -0.015 / -0.012 m to -0.005 / +0.000.
 # No refinement while tracking (global.track_refine): at this squash the particles it adds
 # live on for many scans beside the cloud; with it csail went 0.0485 -> 0.0507 m, the
 # infinite corridor 0.0525 -> 0.0533, intel 0.0392 -> 0.0398, 079's max 0.16 -> 0.29 m.
