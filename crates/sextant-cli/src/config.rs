@@ -80,6 +80,10 @@ pub struct FilterSection {
     pub boxed_forward_rad: f64,
     /// Beams added where the estimate's translation is least constrained.
     pub informative_beams: InformativeBeamsSection,
+    /// While tracking, weigh a scan only after this much odometry travel, m. Default 0.02.
+    pub update_min_m: f64,
+    /// ... or this much turning, degrees. Default 1.
+    pub update_min_deg: f64,
 }
 
 /// `filter.informative_beams:` (see `sextant::beams::add_informative`).
@@ -134,6 +138,8 @@ impl Default for FilterSection {
             boxed_aspect_ratio: BoxedParams::default().aspect_ratio,
             boxed_forward_rad: BoxedParams::default().forward_rad,
             informative_beams: InformativeBeamsSection::default(),
+            update_min_m: LocalizerConfig::default().update_min_m,
+            update_min_deg: degrees_of(LocalizerConfig::default().update_min_rad),
         }
     }
 }
@@ -605,7 +611,7 @@ impl Default for OdometrySection {
 pub struct ScaleEstimationSection {
     /// Learn and apply the odometry's scale. Default true.
     pub enabled: bool,
-    /// Odometry travel per window, m. Default 5.
+    /// Odometry travel per window, m. Default 2.5.
     pub window_m: f64,
     /// Gain per window, (0, 1]. Default 0.3.
     pub gain: f64,
@@ -1317,6 +1323,8 @@ impl ConfigFile {
                 .map_or(Pose2::IDENTITY, |p| Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
             max_extrapolation_s: self.odometry.max_extrapolation_s,
             max_pending_scans: self.odometry.max_pending_scans,
+            update_min_m: self.filter.update_min_m,
+            update_min_rad: self.filter.update_min_deg.to_radians(),
             odom_scale: {
                 let e = &self.odometry.scale_estimation;
                 e.enabled.then_some(OdomScaleConfig {

@@ -386,7 +386,9 @@ pub fn parse(text: &str) -> Result<Nav2Config, String> {
         "initial_pose",
     ];
     let reason = |k: &str| match k {
-        "update_min_d" | "update_min_a" => "no motion gating: every scan updates the filter",
+        "update_min_d" | "update_min_a" => {
+            "Sextant's own motion gate applies (filter.update_min_m 0.02 m, update_min_deg 1°)"
+        }
         "resample_interval" => "resampling follows the effective sample size (ESS < 0.5 N)",
         "pf_err" | "pf_z" => "ROS 1 names; use kld_err / kld_z",
         "do_beamskip"

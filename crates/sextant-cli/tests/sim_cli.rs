@@ -302,16 +302,19 @@ fn spielberg_with_its_centerline_and_raceline() {
 /// weight and the run stays within 0.25 m (0.13 m measured) throughout.
 #[test]
 fn a_false_sensor_reset_keeps_the_tracked_pose() {
-    false_reset_stays_on_track("Budapest", "2", "6");
+    false_reset_stays_on_track("Budapest", "2", "6", None);
 }
 
 /// Another false alarm, on IMS's raceline (seed 2, while the vehicle still stands): the
 /// reset's blobs along the straight touch the tracked cloud and make one cluster 10 m
 /// long, whose plain mean sat 0.85 m along the track at 1.25 s (main before the mean
 /// shift of `sextant::cluster`); its densest part is the tracked cloud (0.024 m measured).
+/// By default a vehicle standing still is not weighed again (`filter.update_min_m`), and
+/// this run then never resets; the test weighs every scan to keep the false alarm.
 #[test]
 fn a_reset_chain_touching_the_tracked_cloud_does_not_drag_the_estimate() {
-    false_reset_stays_on_track("IMS", "2", "2");
+    let every_scan = "filter:\n  update_min_m: 0\n  update_min_deg: 0\n";
+    false_reset_stays_on_track("IMS", "2", "2", Some(every_scan));
 }
 
 /// A global start on Monza (`experiment global`, seed 74): without cluster refinement the
@@ -358,11 +361,13 @@ fn cluster_refinement_converges_sooner_on_a_race_track() {
 }
 
 /// Silverstone's raceline at 8 m/s with the odometry 20 % fast (`--scenario slip`, seed
-/// 1): as the car accelerates, the cloud runs ahead onto a place along the straight that
-/// fits the scan as well as the truth does, and stays there once the scan tells them
-/// apart (max error 0.31 m at 2.3 s without refinement while tracking). Matching the cloud
-/// against the scan every 0.5 s (`global.track_refine`, the default) moves it back
-/// (0.12 m measured).
+/// 1), the scale learned over 5 m windows: as the car accelerates, the cloud runs ahead
+/// onto a place along the straight that fits the scan as well as the truth does, and stays
+/// there once the scan tells them apart (max error 0.31 m at 2.3 s without refinement
+/// while tracking). Matching the cloud against the scan every 0.5 s
+/// (`global.track_refine`, the default) moves it back (0.12 m measured). The default
+/// 2.5 m windows learn the scale before the cloud runs ahead (0.038 m without
+/// refinement), so both runs here use 5 m.
 #[test]
 fn refinement_while_tracking_leaves_a_local_optimum() {
     let Some(dir) = shared_track("Silverstone") else {
@@ -371,15 +376,22 @@ fn refinement_while_tracking_leaves_a_local_optimum() {
     let tmp = tempfile::tempdir().unwrap();
     let sim = tmp.path().join("sim");
     let yaml = simulate_raceline(&dir, "Silverstone", "slip", "1", "6", &sim);
+    let slow_scale = "odometry:\n  scale_estimation:\n    window_m: 5.0\n";
+    let on = tmp.path().join("track_refine.yaml");
+    std::fs::write(&on, slow_scale).unwrap();
     let off = tmp.path().join("no_track_refine.yaml");
-    std::fs::write(&off, "global:\n  track_refine:\n    enabled: false\n").unwrap();
+    std::fs::write(
+        &off,
+        format!("{slow_scale}global:\n  track_refine:\n    enabled: false\n"),
+    )
+    .unwrap();
     let run = |config: Option<&Path>, name: &str| {
         let (run, metrics) = localize_sequence(&yaml, &sim, config, &tmp.path().join(name));
         let moved = run["localizer"]["track_refined"].as_u64().unwrap();
         let max = metrics["max_position_error_m"].as_f64().unwrap();
         (max, moved)
     };
-    let (with, moved) = run(None, "with");
+    let (with, moved) = run(Some(&on), "with");
     let (without, moved_off) = run(Some(&off), "without");
     assert_eq!(moved_off, 0, "refinement while tracking is off");
     assert!(moved >= 1, "the refinement must move the cloud");
@@ -455,16 +467,21 @@ fn localize_sequence(
 }
 
 /// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
-/// localizes it from the sequence's start: the run must trigger a sensor reset and stay
-/// within 0.25 m of the truth throughout.
-fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str) {
+/// localizes it from the sequence's start (with the YAML `config` if given): the run must
+/// trigger a sensor reset and stay within 0.25 m of the truth throughout.
+fn false_reset_stays_on_track(track: &str, seed: &str, duration: &str, config: Option<&str>) {
     let Some(dir) = shared_track(track) else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
     let sim = tmp.path().join("sim");
     let yaml = simulate_raceline(&dir, track, "obstacles", seed, duration, &sim);
-    let (run, metrics) = localize_sequence(&yaml, &sim, None, &tmp.path().join("loc"));
+    let config = config.map(|text| {
+        let path = tmp.path().join("config.yaml");
+        std::fs::write(&path, text).unwrap();
+        path
+    });
+    let (run, metrics) = localize_sequence(&yaml, &sim, config.as_deref(), &tmp.path().join("loc"));
     assert!(
         run["localizer"]["sensor_resets"].as_u64().unwrap() >= 1,
         "the scenario must still trigger a reset to test it: {}",

@@ -373,8 +373,9 @@ impl<O: Outputs> Worker<O> {
                 }
             }
             Input::NoMotionUpdate => {
-                // Tracking updates on every scan; only the global phase waits for motion
-                // (`global.update_min_m`). Either way the next scan is the update asked for.
+                // Standing still, scans wait for motion (`filter.update_min_m` while
+                // tracking, `global.update_min_m` while global); the next scan is the
+                // update asked for.
                 if let Some(loc) = &mut self.loc {
                     loc.request_update();
                 }

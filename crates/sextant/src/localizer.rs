@@ -146,6 +146,22 @@ pub struct LocalizerConfig {
     /// Most scans that may wait for odometry; beyond it the oldest is processed with
     /// extrapolated odometry. By default 400 (10 s at 40 Hz).
     pub max_pending_scans: usize,
+    /// While tracking, a scan updates the filter only once the odometry has moved this
+    /// far since the last update, metres (or turned `update_min_rad`); the scans between
+    /// are held ([`LocalizerCounters::tracking_held`]). By default 0.02 (0.8 m/s at
+    /// 40 Hz): only a robot standing still or creeping waits. 0: every scan.
+    ///
+    /// Why: a robot standing still sees the same scene again and again, and weighing each
+    /// scan as new evidence multiplies one scan's model error. The f1tenth bags stand
+    /// for 1 s before they drive: on the Spielberg bag, seed 9, 40 updates standing still
+    /// pulled a cloud started 0.08 m ahead of the truth onto a neighbouring along-track
+    /// fit 0.25 m ahead (max error 0.271 m, over issue 5's 0.25 m bar); held, seeds 0–9
+    /// give max 0.060–0.223 m, APE 0.0114–0.0161 m. nav2_amcl gates the same way
+    /// (`update_min_d`, `update_min_a`), and the global phase more coarsely
+    /// ([`GlobalConfig::update_min_m`]).
+    pub update_min_m: f64,
+    /// ... or turned this far, radians. By default 1°.
+    pub update_min_rad: f64,
     /// Adaptive particle count in tracking. By default on: KLD-sampling between 500 and
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
     /// `filter.particles`. In steady tracking the cloud fills a few bins and the count sits
@@ -265,7 +281,8 @@ pub struct GlobalConfig {
     /// since the last update, metres (or turned `update_min_rad`). By default 0.1. A
     /// robot standing still sees the same scan again and again; weighing each as new
     /// evidence sharpens the set onto whichever aliased place fits its noise best (as
-    /// nav2_amcl's `update_min_d`, here only while global). 0: every scan.
+    /// nav2_amcl's `update_min_d`; coarser than tracking's
+    /// [`LocalizerConfig::update_min_m`]). 0: every scan.
     pub update_min_m: f64,
     /// ... or turned this far, radians. By default 5°.
     pub update_min_rad: f64,
@@ -664,6 +681,8 @@ impl Default for LocalizerConfig {
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
+            update_min_m: 0.02,
+            update_min_rad: 1f64.to_radians(),
             // 400: steady tracking sits at the minimum, and casting is most of the
             // update; 500 left `localize` at 8.8-11.0x real time (median 9.9x) on the
             // Spielberg sim bag once informative beams were on, 400 gives 10.4-11.0x at
@@ -725,6 +744,9 @@ pub struct EventCounters {
     /// Scans not weighed while global because the robot had not moved enough
     /// ([`GlobalConfig::update_min_m`]).
     pub global_held: u64,
+    /// Scans not weighed while tracking because the robot had not moved enough
+    /// ([`LocalizerConfig::update_min_m`]).
+    pub tracking_held: u64,
     /// Cluster refinements run while global ([`GlobalConfig::refine`]).
     pub refinements: u64,
     /// Clusters moved by them (a better pose found), summed over the refinements.
@@ -894,10 +916,10 @@ pub struct Localizer {
     search_pool: Option<Arc<rayon::ThreadPool>>,
     /// A global (re-)initialisation waits for a scan to seed from.
     seed_pending: bool,
-    /// Odometry travel (metres, radians) since the last update while global; `None`: the
-    /// next scan updates whatever the motion (after a (re-)initialisation, or asked for
-    /// by [`Localizer::request_update`]).
-    global_motion: Option<(f64, f64)>,
+    /// Odometry travel (metres, radians) since the last update; `None`: the next scan
+    /// updates whatever the motion (after a (re-)initialisation, or asked for by
+    /// [`Localizer::request_update`]).
+    motion_since_update: Option<(f64, f64)>,
     /// This scan is weighed with the global field ([`GlobalConfig::ray_cast_below`]).
     global_weighs_field: bool,
     /// When the clusters were last refined (or the global phase was seeded, or tracking
@@ -976,6 +998,12 @@ impl Localizer {
             .is_some_and(|t| !(t.is_finite() && t >= 0.0))
         {
             return bad("global.restart_after_s", "must be finite and >= 0");
+        }
+        if !(config.update_min_m >= 0.0 && config.update_min_m.is_finite()) {
+            return bad("update_min_m", "must be finite and >= 0");
+        }
+        if !(config.update_min_rad >= 0.0 && config.update_min_rad.is_finite()) {
+            return bad("update_min_rad", "must be finite and >= 0");
         }
         if !(config.global.update_min_m >= 0.0 && config.global.update_min_m.is_finite()) {
             return bad("global.update_min_m", "must be finite and >= 0");
@@ -1105,7 +1133,7 @@ impl Localizer {
             pending_reset: None,
             search_pool: None,
             seed_pending: false,
-            global_motion: None,
+            motion_since_update: None,
             global_weighs_field: false,
             last_refine: None,
             dead_since: None,
@@ -1561,7 +1589,7 @@ impl Localizer {
         self.outweighed_scans = 0;
         self.recent_fit = None;
         self.recent_field_fit = None;
-        self.global_motion = None;
+        self.motion_since_update = None;
         self.last_refine = None;
         if let Some(s) = &mut self.odom_scale {
             s.break_window();
@@ -1766,29 +1794,30 @@ impl Localizer {
         extrapolated
     }
 
-    /// While global: adds this step's odometry to the travel since the last update and
-    /// says whether the scan should wait for more ([`GlobalConfig::update_min_m`]). The
-    /// first scan after a (re-)initialisation, or after [`Localizer::request_update`],
-    /// never waits.
-    fn hold_global(&mut self) -> bool {
-        let Some((moved_m, turned_rad)) = &mut self.global_motion else {
+    /// Adds this step's odometry to the travel since the last update and says whether the
+    /// scan should wait for more ([`GlobalConfig::update_min_m`] while global,
+    /// [`LocalizerConfig::update_min_m`] while tracking). The first scan after a
+    /// (re-)initialisation, or after [`Localizer::request_update`], never waits.
+    fn hold(&mut self) -> bool {
+        let Some((moved_m, turned_rad)) = &mut self.motion_since_update else {
             return false;
         };
-        if !self.global_phase {
-            return false;
-        }
         let d = self.step_delta;
         *moved_m += d.x.hypot(d.y);
         *turned_rad += d.theta.abs();
-        let g = &self.config.global;
-        *moved_m < g.update_min_m && *turned_rad < g.update_min_rad
+        let (min_m, min_rad) = if self.global_phase {
+            let g = &self.config.global;
+            (g.update_min_m, g.update_min_rad)
+        } else {
+            (self.config.update_min_m, self.config.update_min_rad)
+        };
+        *moved_m < min_m && *turned_rad < min_rad
     }
 
     /// Makes the next scan update the filter even if the robot has not moved (nav2's
-    /// `request_nomotion_update`). Only the global phase gates updates by motion; while
-    /// tracking every scan updates anyway.
+    /// `request_nomotion_update`).
     pub fn request_update(&mut self) {
-        self.global_motion = None;
+        self.motion_since_update = None;
     }
 
     fn process(&mut self, scan: &LaserScan) -> ScanResult {
@@ -1802,7 +1831,7 @@ impl Localizer {
             && self.filter.particles().len() > self.config.global.ray_cast_below;
         let beams = self.select_beams(scan);
         // A scan without a usable beam is a skipped scan, held or not.
-        let held = self.hold_global() && beams.used > 0;
+        let held = self.hold() && beams.used > 0;
         let mut report = UpdateReport {
             beams,
             skipped: true,
@@ -1822,7 +1851,7 @@ impl Localizer {
         };
         let mut health;
         if beams.used > 0 && self.initialized && !held {
-            self.global_motion = Some((0.0, 0.0));
+            self.motion_since_update = Some((0.0, 0.0));
             if self.seed_pending && self.global_phase {
                 self.seed_from_scan();
                 report.particles = self.filter.particles().len();
@@ -1918,8 +1947,10 @@ impl Localizer {
                 report,
             };
         }
-        if held {
+        if held && self.global_phase {
             self.counters.global_held += 1;
+        } else if held {
+            self.counters.tracking_held += 1;
         } else {
             self.counters.skipped_scans += 1;
         }

@@ -37,7 +37,12 @@ use crate::geom::Pose2;
 /// Settings of [`OdomScale`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OdomScaleConfig {
-    /// Odometry travel per window, metres. By default 5.
+    /// Odometry travel per window, metres. By default 2.5: at 8 m/s, with 5 m, the first
+    /// windows closed while a car accelerating from standing still lagged behind its
+    /// over-reading odometry, and the scale took 4–5 s to learn; the along-track lag
+    /// reached 0.3–0.67 m on 6 of 21 race tracks in the slip scenario (0.05–0.23 m with
+    /// 2.5). The chord of 2.5 m still averages the estimate's jitter (0.01–0.02 m at each
+    /// end) to about 1 % of the ratio, far under the 20 % errors it is there to learn.
     pub window_m: f64,
     /// Gain per window, in (0, 1]. By default 0.3 (about three windows to adapt).
     pub gain: f64,
@@ -56,7 +61,7 @@ pub struct OdomScaleConfig {
 impl Default for OdomScaleConfig {
     fn default() -> Self {
         Self {
-            window_m: 5.0,
+            window_m: 2.5,
             gain: 0.3,
             min_scale: 0.5,
             max_scale: 1.5,
@@ -253,8 +258,8 @@ mod tests {
         let mut s = OdomScale::new(OdomScaleConfig::default());
         drive(&mut s, 0.8, 2000, |truth, _| truth);
         assert!((s.scale() - 1.25).abs() < 1e-6, "{}", s.scale());
-        // 160 m of odometry in 5 m windows (6 m chords of the 10 m circle): 32 windows.
-        assert!(s.windows() >= 30, "{}", s.windows());
+        // 160 m of odometry in 2.5 m windows (chords of 2.5 m on the 10 m circle): 64.
+        assert!(s.windows() >= 60, "{}", s.windows());
         // 1.2 reported: 1/1.2.
         let mut s = OdomScale::new(OdomScaleConfig::default());
         drive(&mut s, 1.2, 2000, |truth, _| truth);
@@ -319,7 +324,8 @@ mod tests {
         );
     }
 
-    /// [`OdomScaleConfig::default`] with windows just under 5 m (see [`straight_windows`]).
+    /// [`OdomScaleConfig::default`] with windows of 4.95 m, just under the fifty 0.1 m steps
+    /// of [`straight_windows`].
     fn config_of_windows(max_jump_m: f64) -> OdomScaleConfig {
         OdomScaleConfig {
             window_m: 4.95,

@@ -8,6 +8,7 @@ use sextant::localizer::{Localizer, LocalizerConfig, ScanResult};
 use sextant::map::{CellState, GridGeometry, OccupancyGrid};
 use sextant::models::LikelihoodFieldParams;
 use sextant::msg::{LaserScan, Odometry, Stamp};
+use sextant::odom_scale::OdomScaleConfig;
 use sextant::raycast::{ExactCaster, RayCast, RayCastConfig};
 use sextant::{Pose2, angle_diff};
 use std::f64::consts::PI;
@@ -258,7 +259,16 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
     let results = run_sequential(&mut loc, &s);
-    assert!(results.iter().all(|r| !r.report.skipped));
+    // No scan lacks beams; the few held ones come where the ellipse is slowest
+    // (0.77 m/s, 0.019 m a scan, under `update_min_m`).
+    assert_eq!(loc.counters().skipped_scans, 0);
+    let held = loc.counters().tracking_held;
+    eprintln!("held {held} of {}", results.len());
+    assert!(
+        held < results.len() as u64 / 4,
+        "{held} of {}",
+        results.len()
+    );
     let errs = errors(&results, &s);
     let c = converged_after(&errs).expect("converges");
     let worst_p = errs[c..].iter().map(|e| e.1).fold(0.0, f64::max);
@@ -832,6 +842,37 @@ fn the_search_seeds_the_global_set_at_the_truth() {
     );
 }
 
+/// The stream's first odometry message, stamped at the `k`-th scan of a 40 Hz robot that
+/// does not move.
+fn still_odometry(s: &Stream, k: usize) -> Odometry {
+    Odometry {
+        stamp: Stamp::from_secs_f64(k as f64 * 0.025),
+        ..s.odometry[0]
+    }
+}
+
+/// Pushes the stream's first scan 21 times (0.5 s at 40 Hz) with odometry that does not
+/// move, and flushes; returns the results and the log weights after the first scan,
+/// which is processed at once.
+fn stand_still(loc: &mut Localizer, s: &Stream) -> (Vec<ScanResult>, Vec<f64>) {
+    let mut results = Vec::new();
+    let mut after_first = Vec::new();
+    for k in 0..=20 {
+        let odom = still_odometry(s, k);
+        results.extend(loc.push_odometry(odom));
+        let mut z = s.scans[0].clone();
+        z.stamp = odom.stamp;
+        results.extend(loc.push_scan(z));
+        if k == 0 {
+            assert_eq!(results.len(), 1, "the first scan is processed at once");
+            after_first = loc.filter().particles().log_weights().to_vec();
+        }
+    }
+    results.extend(loc.flush());
+    assert_eq!(results.len(), 21);
+    (results, after_first)
+}
+
 #[test]
 fn a_robot_standing_still_does_not_sharpen_the_global_set() {
     // The first scan of the stream, seen again and again by a robot that does not move:
@@ -843,24 +884,8 @@ fn a_robot_standing_still_does_not_sharpen_the_global_set() {
     config.global.squash = 0.002;
     let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
     loc.initialize_global(Stamp(0));
-    let still = |k: usize| Odometry {
-        stamp: Stamp::from_secs_f64(k as f64 * 0.025),
-        ..s.odometry[0]
-    };
-    let mut results = Vec::new();
-    let mut after_first = None;
-    for k in 0..=20 {
-        results.extend(loc.push_odometry(still(k)));
-        let mut z = s.scans[0].clone();
-        z.stamp = Stamp::from_secs_f64(k as f64 * 0.025);
-        results.extend(loc.push_scan(z));
-        if k == 0 {
-            assert_eq!(results.len(), 1, "the first scan is processed at once");
-            after_first = Some(loc.filter().particles().log_weights().to_vec());
-        }
-    }
-    results.extend(loc.flush());
-    assert_eq!(results.len(), 21);
+    let still = |k: usize| still_odometry(&s, k);
+    let (mut results, after_first) = stand_still(&mut loc, &s);
     assert!(
         !results[0].report.skipped,
         "the first scan seeds and weighs"
@@ -876,10 +901,7 @@ fn a_robot_standing_still_does_not_sharpen_the_global_set() {
     assert_eq!(loc.counters().global_held, 20, "{:?}", loc.counters());
     assert_eq!(loc.counters().skipped_scans, 0);
     // Not reweighed, not resampled (prediction alone may still diffuse the poses).
-    assert_eq!(
-        Some(loc.filter().particles().log_weights()),
-        after_first.as_deref()
-    );
+    assert_eq!(loc.filter().particles().log_weights(), after_first);
     // Asked for (the ROS node's request_nomotion_update): the next still scan is weighed,
     // the one after it held again.
     loc.request_update();
@@ -923,6 +945,76 @@ fn a_uniform_global_start_weighs_its_first_scan_standing_still() {
     assert_eq!(results.len(), 1);
     assert!(!results[0].report.skipped && results[0].report.global);
     assert_eq!(loc.counters().global_held, 0);
+}
+
+#[test]
+fn tracking_standing_still_weighs_once_then_waits_for_motion() {
+    let s = make_stream(0.2, Pose2::IDENTITY, 4);
+    let mut loc = Localizer::new(&world_map(), config(Pose2::IDENTITY), 11).unwrap();
+    let (p0, _, _) = truth_at(0.0);
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    let still = |k: usize| still_odometry(&s, k);
+    let scan_at = |odom: Odometry| {
+        let mut z = s.scans[0].clone();
+        z.stamp = odom.stamp;
+        z
+    };
+    let (mut results, after_first) = stand_still(&mut loc, &s);
+    assert!(
+        !results[0].report.skipped,
+        "the first scan after initialize weighs"
+    );
+    for r in &results[1..] {
+        assert!(r.report.skipped && !r.report.global, "{:?}", r.report);
+        // The health of the last update stands.
+        assert_eq!(r.health.state, results[0].health.state);
+    }
+    let c = loc.counters();
+    assert_eq!(
+        (c.tracking_held, c.global_held, c.skipped_scans),
+        (20, 0, 0)
+    );
+    assert_eq!(loc.filter().particles().log_weights(), after_first);
+    // Turning 2° on the spot (over `update_min_rad`, 1°): weighed again.
+    let mut turned = still(21);
+    turned.pose = s.odometry[0]
+        .pose
+        .compose(Pose2::new(0.0, 0.0, 2f64.to_radians()));
+    results.extend(loc.push_odometry(turned));
+    results.extend(loc.push_scan(scan_at(turned)));
+    results.extend(loc.flush());
+    assert!(!results.last().unwrap().report.skipped);
+    // Asked for: the next still scan is weighed, the one after it held again.
+    loc.request_update();
+    for k in 22..=23 {
+        let mut o = still(k);
+        o.pose = turned.pose;
+        results.extend(loc.push_odometry(o));
+        results.extend(loc.push_scan(scan_at(o)));
+    }
+    results.extend(loc.flush());
+    assert_eq!(results.len(), 24);
+    assert!(!results[22].report.skipped && results[23].report.skipped);
+    assert_eq!(loc.counters().tracking_held, 21);
+    // With the gate off every still scan is weighed.
+    let ungated = LocalizerConfig {
+        update_min_m: 0.0,
+        update_min_rad: 0.0,
+        ..config(Pose2::IDENTITY)
+    };
+    let mut loc = Localizer::new(&world_map(), ungated, 11).unwrap();
+    loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
+    for k in 0..=5 {
+        let r = loc.push_odometry(still(k));
+        assert!(r.iter().all(|r| !r.report.skipped));
+        assert!(
+            loc.push_scan(scan_at(still(k)))
+                .iter()
+                .all(|r| !r.report.skipped)
+        );
+    }
+    assert!(loc.flush().iter().all(|r| !r.report.skipped));
+    assert_eq!(loc.counters().tracking_held, 0);
 }
 
 /// (results, (t, position error, heading error) after the kidnap, kidnap time, localizer).
@@ -1225,7 +1317,9 @@ fn corridor_stream(odom_scale: f64, seed: u64) -> Stream {
 
 /// Issue 6's slip case in miniature: with a 0.8× odometry the 61 evenly spaced beams
 /// (which see the recesses only now and then) let the cloud fall behind; the informative
-/// beams find the recesses and the end wall and hold it.
+/// beams find the recesses and the end wall and hold it. The scale calibration runs on
+/// 5 m windows here: on its default 2.5 m it learns this corridor's scale so soon that
+/// both runs track within 0.012 m, and without it both lose the corridor (0.3–5 m).
 #[test]
 fn informative_beams_hold_a_corridor_against_a_wrong_odometry_scale() {
     let s = corridor_stream(0.8, 3);
@@ -1236,6 +1330,10 @@ fn informative_beams_hold_a_corridor_against_a_wrong_odometry_scale() {
             } else {
                 None
             },
+            odom_scale: Some(OdomScaleConfig {
+                window_m: 5.0,
+                ..OdomScaleConfig::default()
+            }),
             ..LocalizerConfig::default()
         };
         let mut loc = Localizer::new(&corridor_map(), config, 5).unwrap();

@@ -355,7 +355,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
             "refinements": c.refinements, "refined_clusters": c.refined_clusters,
             "track_refinements": c.track_refinements, "track_refined": c.track_refined,
             "informative_beams": c.informative_beams,
-            "global_held": c.global_held,
+            "global_held": c.global_held, "tracking_held": c.tracking_held,
         },
     });
     std::fs::write(
