@@ -17,8 +17,8 @@ filter:
     candidates: 121            # candidate beams, evenly by index (plus the selected ones)
     target: 4.0                # information wanted in the weakest direction, in beams square on a wall
     delta_m: 0.1               # finite-difference step of the range gradients, m
-  update_min_m: 0.02           # while tracking, weigh a scan only after this much odometry travel, m (a robot standing still sees one scan again and again) ...
-  update_min_deg: 1.0          # ... or this much turning, degrees (0 and 0: every scan)
+  update_min_m: 0.002          # while tracking, weigh a scan only after this much odometry travel, m (a robot standing still sees one scan again and again) ...
+  update_min_deg: 0.1          # ... or this much turning, degrees (0 and 0: every scan)
 
 motion:
   model: odom_delta            # odom_delta (pose deltas) | velocity (the seed's eq. 2, twist-driven) | diff | omni (nav2) | speed_aware (TUM/SynPF)

@@ -80,9 +80,9 @@ pub struct FilterSection {
     pub boxed_forward_rad: f64,
     /// Beams added where the estimate's translation is least constrained.
     pub informative_beams: InformativeBeamsSection,
-    /// While tracking, weigh a scan only after this much odometry travel, m. Default 0.02.
+    /// While tracking, weigh a scan only after this much odometry travel, m. Default 0.002.
     pub update_min_m: f64,
-    /// ... or this much turning, degrees. Default 1.
+    /// ... or this much turning, degrees. Default 0.1.
     pub update_min_deg: f64,
 }
 

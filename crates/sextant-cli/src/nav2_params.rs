@@ -387,7 +387,7 @@ pub fn parse(text: &str) -> Result<Nav2Config, String> {
     ];
     let reason = |k: &str| match k {
         "update_min_d" | "update_min_a" => {
-            "Sextant's own motion gate applies (filter.update_min_m 0.02 m, update_min_deg 1°)"
+            "Sextant's own motion gate applies (filter.update_min_m 0.002 m, update_min_deg 0.1°: only a robot standing still waits)"
         }
         "resample_interval" => "resampling follows the effective sample size (ESS < 0.5 N)",
         "pf_err" | "pf_z" => "ROS 1 names; use kld_err / kld_z",

@@ -148,19 +148,23 @@ pub struct LocalizerConfig {
     pub max_pending_scans: usize,
     /// While tracking, a scan updates the filter only once the odometry has moved this
     /// far since the last update, metres (or turned `update_min_rad`); the scans between
-    /// are held ([`LocalizerCounters::tracking_held`]). By default 0.02 (0.8 m/s at
-    /// 40 Hz): only a robot standing still or creeping waits. 0: every scan.
+    /// are held ([`LocalizerCounters::tracking_held`]). By default 0.002 (0.08 m/s at
+    /// 40 Hz): a robot standing still waits, one that creeps updates every few scans.
+    /// 0: every scan.
     ///
     /// Why: a robot standing still sees the same scene again and again, and weighing each
     /// scan as new evidence multiplies one scan's model error. The f1tenth bags stand
     /// for 1 s before they drive: on the Spielberg bag, seed 9, 40 updates standing still
     /// pulled a cloud started 0.08 m ahead of the truth onto a neighbouring along-track
     /// fit 0.25 m ahead (max error 0.271 m, over issue 5's 0.25 m bar); held, seeds 0–9
-    /// give max 0.060–0.223 m, APE 0.0114–0.0161 m. nav2_amcl gates the same way
-    /// (`update_min_d`, `update_min_a`), and the global phase more coarsely
+    /// give max 0.058–0.201 m, APE 0.0109–0.0160 m. A coarser gate (nav2_amcl's
+    /// `update_min_d`, 0.25 m by default; 0.02 m tried here) also holds scans of a robot
+    /// that moves while its odometry lags: on the Freiburg 079 log the reference moved a
+    /// median 1.7 cm per held scan, and 0.02 m / 1° raised its APE from 0.0409 to
+    /// 0.0457 m (0.002 m / 0.1°: 0.0407 m). The global phase gates more coarsely
     /// ([`GlobalConfig::update_min_m`]).
     pub update_min_m: f64,
-    /// ... or turned this far, radians. By default 1°.
+    /// ... or turned this far, radians. By default 0.1°.
     pub update_min_rad: f64,
     /// Adaptive particle count in tracking. By default on: KLD-sampling between 500 and
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
@@ -681,8 +685,8 @@ impl Default for LocalizerConfig {
             base_from_laser: Pose2::IDENTITY,
             max_extrapolation_s: 0.1,
             max_pending_scans: 400,
-            update_min_m: 0.02,
-            update_min_rad: 1f64.to_radians(),
+            update_min_m: 0.002,
+            update_min_rad: 0.1f64.to_radians(),
             // 400: steady tracking sits at the minimum, and casting is most of the
             // update; 500 left `localize` at 8.8-11.0x real time (median 9.9x) on the
             // Spielberg sim bag once informative beams were on, 400 gives 10.4-11.0x at

@@ -259,16 +259,10 @@ fn tracks_within_5cm_and_1deg_after_convergence() {
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
     let results = run_sequential(&mut loc, &s);
-    // No scan lacks beams; the few held ones come where the ellipse is slowest
-    // (0.77 m/s, 0.019 m a scan, under `update_min_m`).
+    // No scan lacks beams, and none is held: the ellipse is slowest at 0.77 m/s, 0.019 m
+    // a scan, well over `update_min_m`.
     assert_eq!(loc.counters().skipped_scans, 0);
-    let held = loc.counters().tracking_held;
-    eprintln!("held {held} of {}", results.len());
-    assert!(
-        held < results.len() as u64 / 4,
-        "{held} of {}",
-        results.len()
-    );
+    assert_eq!(loc.counters().tracking_held, 0);
     let errs = errors(&results, &s);
     let c = converged_after(&errs).expect("converges");
     let worst_p = errs[c..].iter().map(|e| e.1).fold(0.0, f64::max);
@@ -975,7 +969,7 @@ fn tracking_standing_still_weighs_once_then_waits_for_motion() {
         (20, 0, 0)
     );
     assert_eq!(loc.filter().particles().log_weights(), after_first);
-    // Turning 2° on the spot (over `update_min_rad`, 1°): weighed again.
+    // Turning 2° on the spot (over `update_min_rad`, 0.1°): weighed again.
     let mut turned = still(21);
     turned.pose = s.odometry[0]
         .pose
