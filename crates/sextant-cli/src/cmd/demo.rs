@@ -107,14 +107,16 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     print!("{}", metrics.summary());
     let c = &run.counters;
     println!(
-        "events: {} odometry ({} backwards, {} invalid), {} scans ({} backwards), {} extrapolated, {} skipped",
+        "events: {} odometry ({} backwards, {} invalid), {} scans ({} backwards), {} extrapolated, \
+         not weighed: {} without a usable beam, {} held while standing still",
         c.odometry,
         c.odometry_time_backwards,
         c.odometry_invalid,
         c.scans,
         c.scan_time_backwards,
         c.extrapolated,
-        c.skipped_scans
+        c.skipped_scans,
+        c.global_held + c.tracking_held
     );
     println!(
         "wrote {} (metrics.json, per_scan.csv, estimate.tum, errors.png, trajectory.png, map/) in {:.1} s",
