@@ -97,6 +97,7 @@ odometry:
     max_scale: 1.5
     max_jump_m: 0.5            # an estimate step this far from the scaled odometry step ends the window
     prior_sigma: 0.2           # scale uncertainty before any window; added to the translation noise per metre
+    min_particles_unlearned: 1000 # while the scale is unlearned, tracking keeps at least this many particles (capped at kld.max_particles)
 
 kld:                           # adaptive particle count while tracking (starts from filter.particles)
   enabled: true

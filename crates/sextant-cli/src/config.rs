@@ -625,6 +625,10 @@ pub struct ScaleEstimationSection {
     /// The scale's uncertainty before any window (a fraction, added to the translation
     /// noise per metre while it lasts). Default 0.2.
     pub prior_sigma: f64,
+    /// While the scale is unlearned, tracking keeps at least this many particles (the KLD
+    /// minimum rises towards it with the scale's uncertainty, capped at
+    /// `kld.max_particles`). Default 1000.
+    pub min_particles_unlearned: usize,
 }
 
 impl Default for ScaleEstimationSection {
@@ -639,6 +643,7 @@ impl Default for ScaleEstimationSection {
             max_scale: c.max_scale,
             max_jump_m: c.max_jump_m,
             prior_sigma: c.prior_sigma,
+            min_particles_unlearned: c.min_particles_unlearned,
         }
     }
 }
@@ -1334,6 +1339,7 @@ impl ConfigFile {
                     max_scale: e.max_scale,
                     max_jump_m: e.max_jump_m,
                     prior_sigma: e.prior_sigma,
+                    min_particles_unlearned: e.min_particles_unlearned,
                 })
             },
             kld: self.kld.enabled.then(|| self.kld.to_core()),

@@ -367,8 +367,9 @@ fn cluster_refinement_converges_sooner_on_a_race_track() {
 /// while tracking). Matching the cloud against the scan every 0.5 s
 /// (`global.track_refine`, the default) moves it back (0.12 m measured). The default
 /// 2.5 m windows learn the scale before the cloud runs ahead (0.038 m without
-/// refinement), and the default standstill gate changes the start too, so both runs here
-/// use 5 m windows and weigh every scan, as the defaults were when this was found.
+/// refinement), and the default standstill gate and unlearned-scale particle floor change
+/// the start too, so both runs here use 5 m windows, weigh every scan and keep the plain
+/// KLD minimum, as the defaults were when this was found.
 #[test]
 fn refinement_while_tracking_leaves_a_local_optimum() {
     let Some(dir) = shared_track("Silverstone") else {
@@ -378,6 +379,7 @@ fn refinement_while_tracking_leaves_a_local_optimum() {
     let sim = tmp.path().join("sim");
     let yaml = simulate_raceline(&dir, "Silverstone", "slip", "1", "6", &sim);
     let slow_scale = "odometry:\n  scale_estimation:\n    window_m: 5.0\n\
+                      \x20   min_particles_unlearned: 0\n\
                       filter:\n  update_min_m: 0\n  update_min_deg: 0\n";
     let on = tmp.path().join("track_refine.yaml");
     std::fs::write(&on, slow_scale).unwrap();

@@ -148,7 +148,7 @@ pub struct LocalizerConfig {
     pub max_pending_scans: usize,
     /// While tracking, a scan updates the filter only once the odometry has moved this
     /// far since the last update, metres (or turned `update_min_rad`); the scans between
-    /// are held ([`LocalizerCounters::tracking_held`]). By default 0.002 (0.08 m/s at
+    /// are held ([`EventCounters::tracking_held`]). By default 0.002 (0.08 m/s at
     /// 40 Hz): a robot standing still waits, one that creeps updates every few scans.
     /// 0: every scan.
     ///
@@ -166,10 +166,11 @@ pub struct LocalizerConfig {
     pub update_min_m: f64,
     /// ... or turned this far, radians. By default 0.1°.
     pub update_min_rad: f64,
-    /// Adaptive particle count in tracking. By default on: KLD-sampling between 500 and
+    /// Adaptive particle count in tracking. By default on: KLD-sampling between 400 and
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
-    /// `filter.particles`. In steady tracking the cloud fills a few bins and the count sits
-    /// at the floor; when it spreads (injection, a bad odometry step) the count rises with
+    /// `filter.particles`; the minimum is raised while the odometry's scale is unlearned
+    /// ([`OdomScaleConfig::min_particles_unlearned`]). In steady tracking the cloud fills a
+    /// few bins and the count sits at the floor; when it spreads (injection, a bad odometry step) the count rises with
     /// the bins it fills. The floor is where accuracy stays near the fixed count's
     /// (scripts/acceptance/kld.sh, the shared f1tenth bags, ten seeds, APE RMSE after the
     /// first 5 s): against a fixed 1000, 500 particles track 6.5 % (Spielberg) and 2.9 %
@@ -2119,7 +2120,10 @@ impl Localizer {
                 .max(self.config.global.min_particles);
             k.max_particles = k.max_particles.max(k.min_particles);
             ResampleCount::Kld(k)
-        } else if let Some(k) = self.config.kld {
+        } else if let Some(mut k) = self.config.kld {
+            if let Some(s) = &self.odom_scale {
+                k.min_particles = s.min_particles(k.min_particles).min(k.max_particles);
+            }
             ResampleCount::Kld(k)
         } else {
             ResampleCount::Fixed(target)

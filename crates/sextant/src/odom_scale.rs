@@ -56,6 +56,18 @@ pub struct OdomScaleConfig {
     /// The scale's uncertainty before any window, as a fraction. By default 0.2 (the ±20 %
     /// of issue 6's slip experiment).
     pub prior_sigma: f64,
+    /// While the scale is unlearned, tracking keeps at least this many particles: the
+    /// KLD minimum rises from `kld.min_particles` towards it in proportion to
+    /// [`OdomScale::uncertainty`] / `prior_sigma` (all of it before the first window, a
+    /// tenth once the uncertainty has fallen to 0.02). By default 1000.
+    ///
+    /// Why: with odometry 20 % fast a car accelerating from standing still drifts ahead
+    /// by several centimetres a scan until the first windows close, and 400 particles
+    /// (ESS 2–7) could not hold the truth against an along-track alias of the map 0.27 m
+    /// ahead (slip scenario, seed 2: Zandvoort max 0.308 m, Catalunya 0.264 m; seed 1
+    /// SaoPaulo 0.258 m; 1000: 0.129, 0.040, 0.225 m). The extra particles last only the
+    /// first few windows (about 20 m of travel when the odometry is right).
+    pub min_particles_unlearned: usize,
 }
 
 impl Default for OdomScaleConfig {
@@ -67,6 +79,7 @@ impl Default for OdomScaleConfig {
             max_scale: 1.5,
             max_jump_m: 0.5,
             prior_sigma: 0.2,
+            min_particles_unlearned: 1000,
         }
     }
 }
@@ -91,6 +104,12 @@ impl OdomScaleConfig {
         }
         if !(self.prior_sigma.is_finite() && self.prior_sigma >= 0.0) {
             return Err(("odom_scale.prior_sigma", "must be finite and >= 0"));
+        }
+        if self.min_particles_unlearned > crate::filter::MAX_PARTICLES {
+            return Err((
+                "odom_scale.min_particles_unlearned",
+                "must be at most the filter's particle limit",
+            ));
         }
         Ok(())
     }
@@ -147,6 +166,19 @@ impl OdomScale {
     /// to correct it.
     pub fn uncertainty(&self) -> f64 {
         self.uncertainty
+    }
+
+    /// The fewest particles tracking should keep now, given the KLD minimum `min`: `min`
+    /// raised towards [`OdomScaleConfig::min_particles_unlearned`] by the fraction
+    /// uncertainty / prior (at most 1). `min` itself when the prior is 0 or the floor is
+    /// no higher than `min`.
+    pub fn min_particles(&self, min: usize) -> usize {
+        let c = &self.config;
+        if c.min_particles_unlearned <= min || c.prior_sigma <= 0.0 {
+            return min;
+        }
+        let fraction = (self.uncertainty / c.prior_sigma).clamp(0.0, 1.0);
+        min + ((c.min_particles_unlearned - min) as f64 * fraction).round() as usize
     }
 
     /// Windows that updated the scale so far.
@@ -322,6 +354,29 @@ mod tests {
             "{} vs {before}",
             s.scale()
         );
+    }
+
+    #[test]
+    fn the_particle_floor_follows_the_uncertainty() {
+        let c = OdomScaleConfig::default();
+        let mut s = OdomScale::new(c);
+        // Unlearned: all of the floor; below the KLD minimum, or without a prior: the
+        // minimum.
+        assert_eq!(s.min_particles(400), 1000);
+        assert_eq!(s.min_particles(1500), 1500);
+        let no_prior = OdomScale::new(OdomScaleConfig {
+            prior_sigma: 0.0,
+            ..c
+        });
+        assert_eq!(no_prior.min_particles(400), 400);
+        // Learned on a circle at the true scale: the uncertainty falls by the gain per
+        // window, and the floor with it (400 + 600 × u / 0.2, rounded).
+        drive(&mut s, 1.0, 2000, |truth, _| truth);
+        let u = s.uncertainty();
+        assert!(u < 0.01, "{u}");
+        let expected = 400 + (600.0 * u / c.prior_sigma).round() as usize;
+        assert_eq!(s.min_particles(400), expected);
+        assert!(expected < 430, "{expected}");
     }
 
     /// [`OdomScaleConfig::default`] with windows of 4.95 m, just under the fifty 0.1 m steps

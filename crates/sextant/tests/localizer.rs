@@ -1129,6 +1129,11 @@ fn kidnap_is_detected_and_recovered_by_sensor_resetting() {
         |c| {
             c.global.ray_cast_below = ray_cast_below;
             c.global.track_refine = None;
+            // The tracked cloud at its KLD minimum, not at the unlearned-scale floor: the
+            // set then starts the phase at 4000 + its few hundred and reaches the floor.
+            if let Some(s) = &mut c.odom_scale {
+                s.min_particles_unlearned = 0;
+            }
         },
     );
     // The search finds the better explanation and the filter goes global.
@@ -1221,8 +1226,9 @@ fn a_search_beside_the_filter_answers_after_its_delay_whatever_the_threads() {
     assert_reconverged_within_3s(&after, kidnap_s);
 }
 
-#[test]
-fn kld_shrinks_the_set_in_tracking() {
+/// KLD tracking from 3000 particles with a minimum of 300; `unlearned_floor`: the
+/// odometry scale's particle floor ([`OdomScaleConfig::min_particles_unlearned`]).
+fn kld_run(unlearned_floor: usize) -> (Vec<ScanResult>, Stream) {
     let s = make_stream(6.0, Pose2::IDENTITY, 6);
     let mut config = config(Pose2::IDENTITY);
     config.filter.particles = 3000;
@@ -1231,10 +1237,18 @@ fn kld_shrinks_the_set_in_tracking() {
         max_particles: 3000,
         ..Default::default()
     });
+    if let Some(scale) = &mut config.odom_scale {
+        scale.min_particles_unlearned = unlearned_floor;
+    }
     let mut loc = Localizer::new(&world_map(), config, 13).unwrap();
     let (p0, _, _) = truth_at(0.0);
     loc.initialize(p0, [0.05, 0.05, 0.02], Stamp(0));
-    let results = run_sequential(&mut loc, &s);
+    (run_sequential(&mut loc, &s), s)
+}
+
+#[test]
+fn kld_shrinks_the_set_in_tracking() {
+    let (results, s) = kld_run(0);
     let tail = &results[results.len() - 40..];
     let max_tail = tail.iter().map(|r| r.report.particles).max().unwrap();
     assert!(
@@ -1245,6 +1259,30 @@ fn kld_shrinks_the_set_in_tracking() {
     assert!(
         errs.iter().skip(40).all(|e| e.1 < 0.1),
         "KLD tracking stays accurate"
+    );
+}
+
+/// While the odometry scale is unlearned the count stays at the floor (1000 by default):
+/// all of it before the first window closes, less as the scale's uncertainty falls.
+#[test]
+fn kld_keeps_more_particles_while_the_odometry_scale_is_unlearned() {
+    let floor = OdomScaleConfig::default().min_particles_unlearned;
+    assert_eq!(floor, 1000);
+    let (results, _) = kld_run(floor);
+    let resampled: Vec<&ScanResult> = results.iter().filter(|r| r.report.resampled).collect();
+    let early = &resampled[..5];
+    assert!(
+        early.iter().all(|r| r.report.particles >= floor),
+        "{:?}",
+        early.iter().map(|r| r.report.particles).collect::<Vec<_>>()
+    );
+    let (without, _) = kld_run(0);
+    let last = |r: &[ScanResult]| r.last().unwrap().report.particles;
+    assert!(
+        last(&without) < last(&results) && last(&results) < floor,
+        "at the end: {} without the floor, {} with it",
+        last(&without),
+        last(&results)
     );
 }
 
