@@ -157,7 +157,9 @@ pub struct LocalizerConfig {
     /// for 1 s before they drive: on the Spielberg bag, seed 9, 40 updates standing still
     /// pulled a cloud started 0.08 m ahead of the truth onto a neighbouring along-track
     /// fit 0.25 m ahead (max error 0.271 m, over issue 5's 0.25 m bar); held, seeds 0–9
-    /// give max 0.058–0.201 m, APE 0.0109–0.0160 m. A coarser gate (nav2_amcl's
+    /// give max 0.058–0.201 m, APE 0.0109–0.0160 m (0.060–0.244 m and 0.0115–0.0212 m
+    /// with the unlearned-scale particle floor, [`OdomScaleConfig::min_particles_unlearned`],
+    /// whose larger start cloud stays longer on the along-track fit). A coarser gate (nav2_amcl's
     /// `update_min_d`, 0.25 m by default; 0.02 m tried here) also holds scans of a robot
     /// that moves while its odometry lags: on the Freiburg 079 log the reference moved a
     /// median 1.7 cm per held scan, and 0.02 m / 1° raised its APE from 0.0409 to
