@@ -26,6 +26,32 @@
 //!
 //! Every backend works in the grid frame ([`frame`]): a query is transformed once, and in
 //! a batch the heading's sine and cosine are taken once per pose.
+//!
+//! # The fast exact backend: designs measured
+//! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
+//! (MIT basement, tight cloud of 4000 × 61). None reaches it yet. On the 2-core sandbox
+//! (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc comparison is
+//! (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds): [`MarchExact`]
+//! 17.4 M, [`ConeStep`] 14.8 M, [`Facet`] 30.9 M (approximate, p95 0.12 / p99 0.25
+//! cells). Designs tried and not kept:
+//! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
+//!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
+//!   per-ray instruction count, not memory.
+//! - Facet with its checks removed (table read and facet intersection only): about the
+//!   bar on that older host (49–52 M against Facet's 15 M), with p95 1.2 and p99 7 cells,
+//!   so its validation is what costs.
+//! - Wavefront marching: MarchExact's jumps and traversal as branch-free steps over a
+//!   chunk's rays in structure-of-arrays passes (f32 relative to the origin cell, the hit
+//!   distance redone in f64, near-corner crossings recast), so that the loop over rays
+//!   becomes AVX-512 with gathers. Exact; 24.6–27.9 M native, but 21.4 M at `x86-64-v4`
+//!   (MarchExact 18.9 M in that run) and 7.5 M at `x86-64-v3` (an f64 version gave 6.5 M
+//!   in the default build, without gathers). Per ray on the tight cloud: about 14 step
+//!   slots (20 ns), compaction between passes 10 ns, set-up 6 ns. A gain that needs an
+//!   AVX-512 build (or runtime dispatch, which is `unsafe`) and stays at half the bar.
+//! - Bounds from the gap between cell squares (the EDT of the blocking cells grown by
+//!   their eight neighbours, up to √2 − 1 cells larger than `EDT − √2`): exact, but no
+//!   measurable gain (MarchExact 17.2 / 16.9 M before, 17.4 / 16.9 M after;
+//!   `sextant localize` on the Spielberg sim bag 4.5–4.6 s either way).
 
 pub mod bresenham;
 pub mod cddt;
