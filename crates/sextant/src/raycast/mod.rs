@@ -52,6 +52,21 @@
 //!   their eight neighbours, up to √2 − 1 cells larger than `EDT − √2`): exact, but no
 //!   measurable gain (MarchExact 17.2 / 16.9 M before, 17.4 / 16.9 M after;
 //!   `sextant localize` on the Spielberg sim bag 4.5–4.6 s either way).
+//! - Facet's costs, taken apart (variants with a step removed, same runs): the table read
+//!   and intersection alone 9.4 ns per ray (106 M, but p95 15 cells); the two confirming
+//!   grid reads about 6.6 ns, the short refining traversal 4.2 ns, the traversal across
+//!   an edge 5.7 ns (Facet itself 26 ns).
+//! - Trusted facets: a flag per wedge in the table entry's low bit, set by the build when
+//!   the facet's line is the wall's boundary to ±0.5 cells along the wedge over all the
+//!   stretch that rays from the block can meet (checked every 0.5 cells); such rays skip
+//!   the grid reads. 36.6 M against Facet's 32.9 M, errors unchanged, build 0.5 → 1.1 s.
+//!   With the edge traversal continued from its pause instead of a new cast, about 1.3×
+//!   Facet (45 M; the continuation alone 38 M, Facet 34 M, in paired runs), but on
+//!   ACES's specks p99 went 4.6 → 7.4 cells; one confirming read instead of two, or a
+//!   wider one, 46–49 M with p99 1.4–1.8 cells.
+//!   Splitting the wedges whose edge rays meet different surfaces into four (15 MB more)
+//!   added about 9 % at p99 1.7–1.9 cells and a 2.4–2.9 s build. Not kept: short of the
+//!   bar, and each step spends Facet's error margin or its build time.
 
 pub mod bresenham;
 pub mod cddt;
