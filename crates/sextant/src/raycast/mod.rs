@@ -65,8 +65,10 @@
 //!   ACES's specks p99 went 4.6 → 7.4 cells; one confirming read instead of two, or a
 //!   wider one, 46–49 M with p99 1.4–1.8 cells.
 //!   Splitting the wedges whose edge rays meet different surfaces into four (15 MB more)
-//!   added about 9 % at p99 1.7–1.9 cells and a 2.4–2.9 s build. Not kept: short of the
-//!   bar, and each step spends Facet's error margin or its build time.
+//!   added about 9 % at p99 1.7–1.9 cells and a 2.4–2.9 s build. A branch-free fast path
+//!   over groups of 16 beams, the rest cast after: LLVM did not vectorise it (no gathers
+//!   in the native build), 16 M against 24 M in paired runs on a loaded host. Not kept:
+//!   short of the bar, and each step spends Facet's error margin or its build time.
 
 pub mod bresenham;
 pub mod cddt;
