@@ -35,7 +35,8 @@
 # sigma_hit 0.05 m (default 0.1), GMapping's own scan-matcher sigma: the references are
 # GMapping's scan matches and the maps were built from them, so a sharper hit term agrees
 # with them more closely. Seed 0, 0.1 -> 0.05: intel 0.0348 -> 0.0326 m, aces 0.0423 ->
-# 0.0409, csail 0.0436 -> 0.0412, 079 0.0407 -> 0.0406, infinite corridor 0.0524 -> 0.0479
+# 0.0409, csail 0.0436 -> 0.0412, 079 0.0407 -> 0.0406 (but its max 0.17 -> 0.34 m; seeds
+# 1, 2: 0.23, 0.34 m), infinite corridor 0.0524 -> 0.0479
 # (seeds 1, 2: 0.0518 / 0.0532 -> 0.0476 / 0.0473; its error is along the corridor),
 # campus 0.1249 -> 0.1191; 0.04 gave the corridor 0.0484, 0.07 0.0509.
 filter:

@@ -52,10 +52,11 @@
 //!   their eight neighbours, up to √2 − 1 cells larger than `EDT − √2`): exact, but no
 //!   measurable gain (MarchExact 17.2 / 16.9 M before, 17.4 / 16.9 M after;
 //!   `sextant localize` on the Spielberg sim bag 4.5–4.6 s either way).
-//! - Facet's costs, taken apart (variants with a step removed, same runs): the table read
-//!   and intersection alone 9.4 ns per ray (106 M, but p95 15 cells); the two confirming
-//!   grid reads about 6.6 ns, the short refining traversal 4.2 ns, the traversal across
-//!   an edge 5.7 ns (Facet itself 26 ns).
+//! - Facet's costs, taken apart (variants with a step removed, same runs, on Facet with
+//!   the edge traversal continued from its pause, see below: 26 ns per ray, 38 M): the
+//!   table read and intersection alone 9.4 ns (106 M, but p95 15 cells); the two
+//!   confirming grid reads about 6.6 ns, the short refining traversal 4.2 ns, the
+//!   continued traversal across an edge 5.7 ns.
 //! - Trusted facets: a flag per wedge in the table entry's low bit, set by the build when
 //!   the facet's line is the wall's boundary to ±0.5 cells along the wedge over all the
 //!   stretch that rays from the block can meet (checked every 0.5 cells); such rays skip
