@@ -158,12 +158,13 @@ pub struct LocalizerConfig {
     /// pulled a cloud started 0.08 m ahead of the truth onto a neighbouring along-track
     /// fit 0.25 m ahead (max error 0.271 m, over issue 5's 0.25 m bar); held, seeds 0–9
     /// give max 0.058–0.201 m, APE 0.0109–0.0160 m (0.060–0.244 m and 0.0115–0.0212 m
-    /// with the unlearned-scale particle floor, [`OdomScaleConfig::min_particles_unlearned`],
-    /// whose larger start cloud stays longer on the along-track fit). A coarser gate (nav2_amcl's
-    /// `update_min_d`, 0.25 m by default; 0.02 m tried here) also holds scans of a robot
-    /// that moves while its odometry lags: on the Freiburg 079 log the reference moved a
-    /// median 1.7 cm per held scan, and 0.02 m / 1° raised its APE from 0.0409 to
-    /// 0.0457 m (0.002 m / 0.1°: 0.0407 m). The global phase gates more coarsely
+    /// with the unlearned-scale particle floor,
+    /// [`OdomScaleConfig::min_particles_unlearned`], whose larger start cloud stays longer
+    /// on the along-track fit). A coarser gate (nav2_amcl's `update_min_d`, 0.25 m by
+    /// default; 0.02 m tried here) also holds scans of a robot that moves while its
+    /// odometry lags: on the Freiburg 079 log the reference moved a median 1.7 cm per
+    /// held scan, and 0.02 m / 1° raised its APE from 0.0409 to 0.0457 m (0.002 m / 0.1°:
+    /// 0.0407 m). The global phase gates more coarsely
     /// ([`GlobalConfig::update_min_m`]).
     pub update_min_m: f64,
     /// ... or turned this far, radians. By default 0.1°.
@@ -172,11 +173,12 @@ pub struct LocalizerConfig {
     /// 2000 particles (ε 0.05, quantile 0.99, 0.5 m × 10° bins), starting from
     /// `filter.particles`; the minimum is raised while the odometry's scale is unlearned
     /// ([`OdomScaleConfig::min_particles_unlearned`]). In steady tracking the cloud fills a
-    /// few bins and the count sits at the floor; when it spreads (injection, a bad odometry step) the count rises with
-    /// the bins it fills. The floor is where accuracy stays near the fixed count's
-    /// (scripts/acceptance/kld.sh, the shared f1tenth bags, ten seeds, APE RMSE after the
-    /// first 5 s): against a fixed 1000, 500 particles track 6.5 % (Spielberg) and 2.9 %
-    /// (Levine) worse, 300 particles 15–20 %; 600 are within 4.2 % and 3.4 %.
+    /// few bins and the count sits at the floor; when it spreads (injection, a bad
+    /// odometry step) the count rises with the bins it fills. The floor is where accuracy
+    /// stays near the fixed count's (scripts/acceptance/kld.sh, the shared f1tenth bags,
+    /// ten seeds, APE RMSE after the first 5 s): against a fixed 1000, 500 particles track
+    /// 6.5 % (Spielberg) and 2.9 % (Levine) worse, 300 particles 15–20 %; 600 are within
+    /// 4.2 % and 3.4 %.
     /// `None`: a fixed `filter.particles`.
     pub kld: Option<KldConfig>,
     /// Augmented-MCL random injection. By default on.
