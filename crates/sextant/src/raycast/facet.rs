@@ -36,34 +36,50 @@
 //!    (a straight wall seen at up to about 76° from its normal changes range that slowly
 //!    across one bin; a corner, a doorway or an object edge between the edge rays changes
 //!    it faster): the facet intersection t, if it lies within a block and a half of the
-//!    two ranges. The grid confirms it by two reads of a bitmap: free a quarter cell
-//!    before t, blocking a quarter cell after. Maps from SLAM have ragged walls, so often
-//!    it does not confirm; then an exact traversal from two cells before t, for at most
-//!    ten crossings, finds the entry (or the caller casts exactly).
+//!    two ranges. When the build found the facet a straight boundary for every ray of the
+//!    wedge (the **trusted** bit of the table entry, below), t is the answer. Otherwise
+//!    the grid confirms it by two reads of a bitmap: free a quarter cell before t,
+//!    blocking a quarter cell after. Maps from SLAM have ragged walls, so often it does
+//!    not confirm; then an exact traversal from two cells before t, for at most ten
+//!    crossings, finds the entry (or the ray is cast exactly).
 //! 3. One edge ray at max range, or a jump: an edge lies between the edge rays; the ray
-//!    meets the near surface or passes it, so an exact traversal starts where the near
-//!    surface can begin (`min(r)·(1 − Δ)` less a block and a half) and runs for at most
-//!    [`BRACKET_STEPS`] crossings.
+//!    meets the near surface or passes it, which only an exact cast tells.
 //! 4. Everything else (a ray parallel to its facet, a traversal that found nothing in its
 //!    stretch, an origin block whose cells all block, an origin outside the tabled
 //!    space): an exact cast by [`super::MarchExact`].
 //!
-//! On the MIT basement's tight cloud (measured with counters while developing it) about
-//! two thirds of rays end at step 2's bitmap reads; step 2's traversal ran for about 23 %
-//! and step 3's for about 12 %, and 5–10 % ended in an exact cast.
+//! In a batch, the rays of a pose that steps 3 and 4 take are cast after the others,
+//! [`DEFER`] at a time, by MarchExact's interleaved lanes, whose traversals overlap
+//! instead of each waiting out its own latency.
 //!
+//! **Trusted facets.** For each bin edge k of a block the build checks the facet from
+//! h_k to h_{k+1} against the grid: a ray of the wedge from anywhere in the block meets
+//! the facet's line up to `d / sin γ` beyond an edge point (d the block's farthest point
+//! from its representative point, γ the angle between the ray and the line), and along
+//! all of that stretch, every half cell, the cell half a cell before the line (along the
+//! wedge's middle direction) must be free and the one half a cell after it blocking. Such
+//! a facet's wall entry is within about half a cell of the intersection, so the query
+//! needs no grid reads. Facets seen within about 20° of grazing (stretch over 6 cells)
+//! are not checked.
+//!
+//! On the MIT basement's tight cloud of the bench (4000 × 61 rays, counted while
+//! developing it): 76 % of rays meet a facet, three quarters of those trusted; 14 % are
+//! free space; 7 % take step 2's traversal; 6.4 % meet an edge (step 3) and 1 % more end
+//! in an exact cast; 4.5 % start inside a wall (range 0).
+
 //! # Error model
-//! Approximate, with a bounded, measured error. The traversals are exact given that the
-//! ray is free up to where they start; the table vouches for that from the two edge rays
-//! of the wedge the ray lies in, so a feature thinner than the wedge (r·Δ wide: 0.28
-//! cells at 5 m, 0.05 m cells, 112 bins) that pokes into it without touching either edge
-//! ray can be missed. On the basement (random free-space queries): p95 0.13 cells, p99
-//! 0.25, 0.6 % over 2 cells. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells
-//! on generated maps and on the Stata basement. Maps strewn with isolated specks (the
-//! GMapping maps of the CARMEN logs) break the assumption: on ACES p99 is 4.6 cells, and
-//! a 300-particle filter on the ACES log diverges with Facet where it tracks with the
-//! exact backends. That is why it is not the default.
-//!
+//! Approximate, with a bounded, measured error. The facet answers and the short
+//! traversals assume the ray free up to where they look; the table vouches for that from
+//! the two edge rays of the wedge the ray lies in, so a feature thinner than the wedge
+//! (r·Δ wide: 0.28 cells at 5 m, 0.05 m cells, 112 bins) that pokes into it without
+//! touching either edge ray can be missed. A trusted facet's answer is within about half a
+//! cell of the wall entry. On the basement (random free-space queries): p95 0.12 cells,
+//! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
+//! and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
+//! CARMEN logs) break the assumption: on ACES p99 is 2.8 cells (4.6 while the rays at an
+//! edge were traversed from where the near surface could begin instead of cast exactly).
+//! That is why it is not the default.
+
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`super::lut::MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
@@ -71,14 +87,16 @@
 //!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
 //!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`]: 2
 //!   on the basement at 112 bins (37.5 MiB in all).
-//! - Build: an EDT, then one exact cast per tabled block and bin edge, in parallel
-//!   (1.4 s on the basement on two threads).
+//! - Build: an EDT, then one exact cast per tabled block and bin edge and the trust check
+//!   of its facet, in parallel (1.3 s on the basement on two threads; 0.6 s without the
+//!   check).
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
-//!   by every beam of the pose), a dozen multiply-adds, one division and two bitmap reads.
+//!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
+//!   that is not trusted two bitmap reads.
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
-use super::frame::{GridFrame, Kernel, Ray};
+use super::frame::{Beam, GridFrame, Kernel, PoseRays, Ray};
 use super::lut::{MARGIN_M, RankBits, dilate};
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
@@ -104,11 +122,26 @@ const REFINE_CELLS: f64 = 2.0;
 /// Crossings of the short traversal.
 const REFINE_STEPS: u32 = 10;
 
-/// Crossings of the traversal across an edge between two edge rays.
-const BRACKET_STEPS: u32 = 32;
+/// Beams of a pose that a batch hands to the exact march at once.
+const DEFER: usize = 16;
 
-/// Code of "no wall within max range".
+/// Code of "no wall within max range". A table entry is `range << 1 | trusted`: the range
+/// in `unit_cells`, and whether the build found the facet to entry k + 1 a straight
+/// boundary (see [`facet_trusted`]).
 const NONE: u16 = u16::MAX;
+
+/// The range part of [`NONE`].
+const RANGE_NONE: u16 = NONE >> 1;
+
+/// A trusted facet's boundary lies within this of its line along the wedge, cells.
+const TRUST_CELLS: f64 = 0.5;
+
+/// Spacing of the build's checks along a facet, cells.
+const TRUST_STEP_CELLS: f64 = 0.5;
+
+/// Longest extension of a facet beyond its edge points that the build checks, cells
+/// (rays from elsewhere in the block meet the line up to `d / sin γ` beyond them).
+const TRUST_MAX_EXT_CELLS: f64 = 6.0;
 
 /// Code of "no representative point": the block's cells all block or its chosen point
 /// does; every query from it is cast exactly.
@@ -239,7 +272,18 @@ impl Facet {
             .collect();
         let frame = GridFrame::new(&g, config.max_range_m);
         let max_cells = frame.max_range_cells;
-        let unit_cells = max_cells / f64::from(NONE - 1);
+        let unit_cells = max_cells / f64::from(RANGE_NONE - 1);
+        let mut bits = vec![0u64; (w * h).div_ceil(64)];
+        for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
+            bits[i / 64] |= 1 << (i % 64);
+        }
+        let slope_per_cell = SLOPE_TOL * TAU / theta_bins as f64;
+        let mids: Vec<(f64, f64)> = (0..theta_bins)
+            .map(|k| {
+                let (sin, cos) = ((k as f64 + 0.5) * TAU / theta_bins as f64).sin_cos();
+                (cos, sin)
+            })
+            .collect();
         let block_index: Vec<usize> = (0..tabled_block.len())
             .filter(|&i| tabled_block[i])
             .collect();
@@ -268,17 +312,29 @@ impl Facet {
                     };
                     let r = exact.cast_cells(&state, &ray);
                     *o = if r < max_cells {
-                        (r / unit_cells).round().min(f64::from(NONE - 1)) as u16
+                        ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
                         NONE
                     };
                 }
+                let d_max = (dx.max(s as f64 - dx)).hypot(dy.max(s as f64 - dy));
+                for k in 0..theta_bins {
+                    let k1 = (k + 1) % theta_bins;
+                    let (c0, c1) = (out[k] >> 1, out[k1] >> 1);
+                    if c0 == RANGE_NONE || c1 == RANGE_NONE {
+                        continue;
+                    }
+                    let (r0, r1) = (f64::from(c0) * unit_cells, f64::from(c1) * unit_cells);
+                    if (r0 - r1).abs() > r0.min(r1) * slope_per_cell + ABS_TOL_CELLS {
+                        continue;
+                    }
+                    let h0 = (ox + r0 * edges[k].0, oy + r0 * edges[k].1);
+                    let h1 = (ox + r1 * edges[k1].0, oy + r1 * edges[k1].1);
+                    if facet_trusted(&bits, &frame, h0, h1, mids[k], d_max) {
+                        out[k] |= 1;
+                    }
+                }
             });
-
-        let mut bits = vec![0u64; (w * h).div_ceil(64)];
-        for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
-            bits[i / 64] |= 1 << (i % 64);
-        }
         Ok(Self {
             frame,
             exact,
@@ -294,7 +350,7 @@ impl Facet {
             bins: theta_bins,
             bins_per_rad: theta_bins as f64 / TAU,
             unit_cells,
-            slope_per_cell: SLOPE_TOL * TAU / theta_bins as f64,
+            slope_per_cell,
         })
     }
 
@@ -335,6 +391,49 @@ impl Kernel for Facet {
     }
 
     #[inline]
+    fn cast_pose_rays(
+        &self,
+        origin: &FacetOrigin,
+        rays: &PoseRays,
+        beams: &[Beam],
+        start: Option<&[f64]>,
+        out: &mut [f32],
+    ) -> bool {
+        let (row_start, cx, cy) = match *origin {
+            FacetOrigin::Wall => return false,
+            FacetOrigin::Exact(cell) => {
+                return self.exact.cast_pose_rays(&cell, rays, beams, start, out);
+            }
+            FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
+        };
+        let max = self.frame.max_range_m as f32;
+        // The beams the table cannot answer are cast exactly after the others, [`DEFER`]
+        // at a time, by the exact march's interleaved lanes: one at a time, each waited
+        // for the latency of its own traversal.
+        let mut pending = [0usize; DEFER];
+        let mut n = 0;
+        for (j, b) in beams.iter().enumerate() {
+            let Some(ray) = rays.ray(b) else {
+                out[j] = max;
+                continue;
+            };
+            match self.table_range(row_start, cx, cy, &ray) {
+                Some(t) => out[j] = self.frame.metres_of(t) as f32,
+                None => {
+                    pending[n] = j;
+                    n += 1;
+                    if n == DEFER {
+                        self.cast_exactly(rays, beams, &pending, out);
+                        n = 0;
+                    }
+                }
+            }
+        }
+        self.cast_exactly(rays, beams, &pending[..n], out);
+        true
+    }
+
+    #[inline]
     fn cast_cells(&self, origin: &FacetOrigin, ray: &Ray) -> f64 {
         let (start, cx, cy) = match *origin {
             FacetOrigin::Wall => return 0.0,
@@ -351,6 +450,24 @@ impl Kernel for Facet {
 }
 
 impl Facet {
+    /// Casts the beams `pending` (indices into `beams` and `out`) of one pose exactly.
+    fn cast_exactly(&self, rays: &PoseRays, beams: &[Beam], pending: &[usize], out: &mut [f32]) {
+        let Some(&first) = pending.first() else {
+            return;
+        };
+        let mut sub = [beams[first]; DEFER];
+        let mut got = [0.0f32; DEFER];
+        let n = pending.len().min(DEFER);
+        for (s, &j) in sub.iter_mut().zip(pending) {
+            *s = beams[j];
+        }
+        self.exact
+            .cast_pose_rays(&(0, 0), rays, &sub[..n], None, &mut got[..n]);
+        for (&r, &j) in got.iter().zip(pending) {
+            out[j] = r;
+        }
+    }
+
     /// The range from the table, or `None` when it cannot vouch for one.
     #[inline(always)]
     fn table_range(&self, start: usize, cx: f64, cy: f64, ray: &Ray) -> Option<f64> {
@@ -358,7 +475,7 @@ impl Facet {
         let k1 = if k0 + 1 == self.bins { 0 } else { k0 + 1 };
         let c0 = *self.table.get(start + k0)?;
         let c1 = *self.table.get(start + k1)?;
-        if c0 == NONE && c1 == NONE {
+        if c0 >> 1 == RANGE_NONE && c1 >> 1 == RANGE_NONE {
             // Free space; the grid confirms that max range does not end in a wall.
             let m = self.frame.max_range_cells - PROBE_CELLS;
             return (self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true))
@@ -391,25 +508,10 @@ impl Facet {
         }
     }
 
-    /// An edge between the edge rays: the exact traversal from `t0` for
-    /// [`BRACKET_STEPS`] crossings.
-    #[inline(always)]
-    fn bracket(&self, ray: &Ray, t0: f64) -> Option<f64> {
-        match self.traverse(ray, t0, BRACKET_STEPS)? {
-            (Walk::Hit(hit), _) => Some(hit),
-            (Walk::End, _) => Some(f64::INFINITY),
-            (Walk::Paused(..), _) => None,
-        }
-    }
-
     /// Whether the cell under a grid-frame point blocks, `None` outside the grid.
     #[inline(always)]
     fn blocking_at(&self, x: f64, y: f64) -> Option<bool> {
-        if !(x >= 0.0 && y >= 0.0 && x < self.frame.w_f && y < self.frame.h_f) {
-            return None;
-        }
-        let i = y as usize * self.frame.width + x as usize;
-        Some(self.bits[i / 64] >> (i % 64) & 1 == 1)
+        blocking_bit(&self.bits, &self.frame, x, y)
     }
 
     /// The facet intersection, or `None` when the table does not vouch for it.
@@ -426,15 +528,19 @@ impl Facet {
         ray: &Ray,
     ) -> Option<f64> {
         let slack = 1.5 + (1usize << self.shift) as f64;
+        let (n0, n1) = (c0 >> 1, c1 >> 1);
         let (r0, r1) = (
-            f64::from(c0) * self.unit_cells,
-            f64::from(c1) * self.unit_cells,
+            f64::from(n0) * self.unit_cells,
+            f64::from(n1) * self.unit_cells,
         );
         let (lo, hi) = if r0 < r1 { (r0, r1) } else { (r1, r0) };
-        if c0 == NONE || c1 == NONE || hi - lo > lo * self.slope_per_cell + ABS_TOL_CELLS {
+        if n0 == RANGE_NONE
+            || n1 == RANGE_NONE
+            || hi - lo > lo * self.slope_per_cell + ABS_TOL_CELLS
+        {
             // An edge between the two edge rays: the ray meets the near surface or passes
-            // it; traverse exactly from where the near surface can begin.
-            return self.bracket(ray, lo * (1.0 - self.slope_per_cell / SLOPE_TOL) - slack);
+            // it, which only an exact cast tells.
+            return None;
         }
         let (e0, e1) = (self.edges[k0], self.edges[k1]);
         let (h0x, h0y) = (cx + r0 * e0.0, cy + r0 * e0.1);
@@ -448,6 +554,10 @@ impl Facet {
         if !(t >= lo - slack && t <= hi + slack && t >= 0.0) {
             return None;
         }
+        if c0 & 1 == 1 {
+            // The build found this facet a straight boundary.
+            return Some(t);
+        }
         // The grid confirms a wall entry at t: free just before, blocking just after.
         let before = t - PROBE_CELLS;
         let after = t + PROBE_CELLS;
@@ -459,6 +569,54 @@ impl Facet {
         // Not confirmed (a staircase wall, a slanted view): traverse exactly around t.
         self.refine(ray, t)
     }
+}
+
+/// Whether the cell under a grid-frame point blocks in a row-major bitmap, `None` outside
+/// the grid.
+#[inline(always)]
+fn blocking_bit(bits: &[u64], frame: &GridFrame, x: f64, y: f64) -> Option<bool> {
+    if !(x >= 0.0 && y >= 0.0 && x < frame.w_f && y < frame.h_f) {
+        return None;
+    }
+    let i = y as usize * frame.width + x as usize;
+    Some(bits.get(i / 64)? >> (i % 64) & 1 == 1)
+}
+
+/// Whether the facet from wall point `h0` to `h1` is a straight boundary for every ray
+/// of its wedge (mid direction `u`) from a point within `d_max` of the block's point:
+/// such a ray meets the facet's line up to `d_max / sin γ` beyond an edge point (γ the
+/// angle between the ray and the line), and along that stretch, every
+/// [`TRUST_STEP_CELLS`], the cell [`TRUST_CELLS`] before the line (along `u`) must be
+/// free and the one as far after it blocking. Then the wall entry of such a ray is
+/// within about [`TRUST_CELLS`] of the facet intersection, and the query needs no grid
+/// reads.
+fn facet_trusted(
+    bits: &[u64],
+    frame: &GridFrame,
+    h0: (f64, f64),
+    h1: (f64, f64),
+    u: (f64, f64),
+    d_max: f64,
+) -> bool {
+    let (fx, fy) = (h1.0 - h0.0, h1.1 - h0.1);
+    let len = fx.hypot(fy);
+    if !(len > 1e-6) {
+        return false;
+    }
+    let (ex, ey) = (fx / len, fy / len);
+    let sin_g = (u.0 * ey - u.1 * ex).abs();
+    let ext = d_max / sin_g.max(1e-9) + TRUST_STEP_CELLS;
+    if !(ext <= TRUST_MAX_EXT_CELLS) {
+        return false;
+    }
+    let steps = ((len + 2.0 * ext) / TRUST_STEP_CELLS).ceil() as usize;
+    (0..=steps).all(|j| {
+        let l = -ext + j as f64 * TRUST_STEP_CELLS;
+        let (sx, sy) = (h0.0 + l * ex, h0.1 + l * ey);
+        let before = blocking_bit(bits, frame, sx - TRUST_CELLS * u.0, sy - TRUST_CELLS * u.1);
+        let after = blocking_bit(bits, frame, sx + TRUST_CELLS * u.0, sy + TRUST_CELLS * u.1);
+        before == Some(false) && after == Some(true)
+    })
 }
 
 impl RayCast for Facet {
@@ -484,5 +642,148 @@ impl RayCast for Facet {
     fn cast_batch(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
         self.frame
             .cast_batch(self, laser_poses, beam_angles_rad, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::GridGeometry;
+
+    /// A 60 × 40 grid at 0.05 m with a wall in columns 40–42, a notch (one free cell)
+    /// cut into its face at row 20 when asked for.
+    fn wall(notch: bool) -> (Vec<u64>, GridFrame) {
+        let g = GridGeometry::new(60, 40, 0.05, Pose2::IDENTITY).unwrap();
+        let grid = OccupancyGrid::from_fn(g, |c| {
+            let in_wall = (40..43).contains(&c.col) && !(notch && c.col == 40 && c.row == 20);
+            if in_wall {
+                CellState::Occupied
+            } else {
+                CellState::Free
+            }
+        });
+        let mut bits = vec![0u64; (60 * 40usize).div_ceil(64)];
+        for (i, _) in grid
+            .cells()
+            .iter()
+            .enumerate()
+            .filter(|&(_, &c)| c == CellState::Occupied)
+        {
+            bits[i / 64] |= 1 << (i % 64);
+        }
+        (bits, GridFrame::new(&g, 10.0))
+    }
+
+    /// A facet on the wall's face (x = 40 cells) seen from x = 20, heading +x: trusted on
+    /// the straight face, not over the notch, not from a block too far away for the
+    /// checked stretch, and not for a line that is not the face.
+    #[test]
+    fn the_trust_check_follows_the_wall() {
+        let u = (1.0, 0.0);
+        let (h0, h1) = ((40.0, 10.0), (40.0, 12.0));
+        let (straight, _) = wall(false);
+        let (notched, frame) = wall(true);
+        assert!(facet_trusted(&straight, &frame, h0, h1, u, 1.5));
+        assert!(facet_trusted(
+            &straight,
+            &frame,
+            (40.0, 18.0),
+            (40.0, 21.0),
+            u,
+            1.5
+        ));
+        assert!(!facet_trusted(
+            &notched,
+            &frame,
+            (40.0, 18.0),
+            (40.0, 21.0),
+            u,
+            1.5
+        ));
+        // The stretch a block's rays can reach widens the check: 1.5 cells around the
+        // facet at row 10–12 stays clear of the notch at row 20; 7 cells would not (and is
+        // beyond the longest stretch checked).
+        assert!(facet_trusted(&notched, &frame, h0, h1, u, 1.5));
+        assert!(!facet_trusted(&notched, &frame, h0, h1, u, 7.0));
+        // A line half a cell in front of the face, or slanted across it, is not the wall.
+        assert!(!facet_trusted(
+            &straight,
+            &frame,
+            (39.0, 10.0),
+            (39.0, 12.0),
+            u,
+            1.5
+        ));
+        assert!(!facet_trusted(
+            &straight,
+            &frame,
+            (39.0, 10.0),
+            (41.0, 12.0),
+            u,
+            1.5
+        ));
+        // Degenerate facets are never trusted.
+        assert!(!facet_trusted(&straight, &frame, h0, h0, u, 1.5));
+    }
+
+    /// The trusted bit is set where the table's facets lie on straight walls, and it
+    /// changes an answer by less than a cell: the same query with the bit cleared (grid
+    /// reads, then the short exact traversal) finds the wall entry within a cell of the
+    /// trusted intersection. (Features inside the wedge are the error model's, with or
+    /// without the bit.)
+    #[test]
+    fn trusted_facets_exist_and_move_answers_by_less_than_a_cell() {
+        let grid = super::super::testing::floor_plan(Pose2::IDENTITY, 3);
+        let config = RayCastConfig {
+            max_range_m: 5.0,
+            unknown_blocks: false,
+        };
+        let f = Facet::new(&grid, config, 112).unwrap();
+        let trusted = f.table.iter().filter(|&&c| c != NONE && c & 1 == 1).count();
+        let hits = f.table.iter().filter(|&&c| c >> 1 != RANGE_NONE).count();
+        assert!(
+            trusted * 4 > hits,
+            "{trusted} of {hits} facets trusted: the check accepts almost nothing"
+        );
+        let width = grid.geometry().width();
+        let (mut checked, mut worst) = (0, 0.0f64);
+        for (i, _) in grid
+            .enclosed_free_mask()
+            .iter()
+            .enumerate()
+            .filter(|&(_, &m)| m)
+            .step_by(7)
+        {
+            let (col, row) = (i % width, i / width);
+            let (ox, oy) = (col as f64 + 0.3, row as f64 + 0.6);
+            let FacetOrigin::Row(start, cx, cy) = f.pose_state(ox, oy, col, row) else {
+                continue;
+            };
+            for k in 0..f.bins {
+                let k1 = (k + 1) % f.bins;
+                let angle = (k as f64 + 0.4) * TAU / f.bins as f64;
+                let ray = Ray {
+                    ox,
+                    oy,
+                    dx: angle.cos(),
+                    dy: angle.sin(),
+                    angle,
+                };
+                let (c0, c1) = (f.table[start + k], f.table[start + k1]);
+                if c0 == NONE || c0 & 1 == 0 {
+                    continue;
+                }
+                let Some(t) = f.facet_range(c0, c1, k, k1, cx, cy, &ray) else {
+                    continue;
+                };
+                let Some(read) = f.facet_range(c0 & !1, c1, k, k1, cx, cy, &ray) else {
+                    continue;
+                };
+                worst = worst.max((t - read).abs());
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "only {checked} trusted answers checked");
+        assert!(worst < 1.0, "trust moved an answer by {worst} cells");
     }
 }

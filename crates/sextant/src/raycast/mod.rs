@@ -57,19 +57,33 @@
 //!   table read and intersection alone 9.4 ns (106 M, but p95 15 cells); the two
 //!   confirming grid reads about 6.6 ns, the short refining traversal 4.2 ns, the
 //!   continued traversal across an edge 5.7 ns.
-//! - Trusted facets: a flag per wedge in the table entry's low bit, set by the build when
-//!   the facet's line is the wall's boundary to ±0.5 cells along the wedge over all the
-//!   stretch that rays from the block can meet (checked every 0.5 cells); such rays skip
-//!   the grid reads. 36.6 M against Facet's 32.9 M, errors unchanged, build 0.5 → 1.1 s.
-//!   With the edge traversal continued from its pause instead of a new cast, about 1.3×
-//!   Facet (45 M; the continuation alone 38 M, Facet 34 M, in paired runs), but on
-//!   ACES's specks p99 went 4.6 → 7.4 cells; one confirming read instead of two, or a
-//!   wider one, 46–49 M with p99 1.4–1.8 cells.
+//! - Trusted facets (now in [`Facet`]): a flag per wedge in the table entry's low bit, set
+//!   by the build when the facet's line is the wall's boundary to ±0.5 cells along the
+//!   wedge over all the stretch that rays from the block can meet (checked every 0.5
+//!   cells); such rays skip the grid reads. 36.6 M against Facet's 32.9 M, errors
+//!   unchanged, build 0.5 → 1.1 s. With the edge traversal continued from its pause
+//!   instead of a new cast, about 1.3× Facet (45 M; the continuation alone 38 M, Facet
+//!   34 M, in paired runs), but on ACES's specks p99 went 4.6 → 7.4 cells; one confirming
+//!   read instead of two, or a wider one, 46–49 M with p99 1.4–1.8 cells.
 //!   Splitting the wedges whose edge rays meet different surfaces into four (15 MB more)
 //!   added about 9 % at p99 1.7–1.9 cells and a 2.4–2.9 s build. A branch-free fast path
 //!   over groups of 16 beams, the rest cast after: LLVM did not vectorise it (no gathers
 //!   in the native build), 16 M against 24 M in paired runs on a loaded host. Not kept:
 //!   short of the bar, and each step spends Facet's error margin or its build time.
+//! - Where Facet's time went, by ablation (a step replaced by a constant answer; paired
+//!   runs of the bench's tight cloud, Facet at 28.3 M): without the exact casts 35.5 M,
+//!   without the traversal at an edge (and the casts it ended in) 40.6 M, without the
+//!   refining traversal 32.2 M. The 6.4 % of rays at an edge cost about 160 ns each: a
+//!   32-crossing traversal that, once past the near surface, ended in a new exact cast.
+//!   Landed: edge rays go straight to an exact cast, and a batch defers every exact cast
+//!   of a pose to MarchExact's interleaved lanes (+8 %; errors only shrink), with the
+//!   trusted facets +22 % (30.1 → 36.7 M, medians of 5 paired runs; the global spread
+//!   15.5 → 17.6 M), ACES p99 4.56 → 2.80 cells, the basement's unchanged. Not kept:
+//!   starting the deferred casts of edge rays where the near surface can begin (a further
+//!   9 %, but basement p99 0.25 → 1.07 cells and ACES 22.5: an edge is where a feature
+//!   inside the wedge is likeliest); 144 bins (+10 %, 47 MiB; the bin count is the one the
+//!   other table backends get); 224 or 448 bins, which the budget gives 4-cell blocks
+//!   (+14 % / +24 %, p99 3.1 / 6.4 cells).
 
 pub mod bresenham;
 pub mod cddt;
