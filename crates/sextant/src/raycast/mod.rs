@@ -32,8 +32,9 @@
 //! (MIT basement, tight cloud of 4000 × 61). None reaches it yet. On the 2-core sandbox
 //! (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc comparison is
 //! (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds): [`MarchExact`]
-//! 17.4 M, [`ConeStep`] 14.8 M, [`Facet`] 30.9 M (approximate, p95 0.12 / p99 0.25
-//! cells). Designs tried and not kept:
+//! 14.5 M, [`ConeStep`] 11.8 M, [`Facet`] 31.4 M (approximate, p95 0.12 / p99 0.25
+//! cells), on a host slower that day than when the same MarchExact gave 17.4 M and the
+//! Facet before the changes below 30.9 M. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
 //!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
 //!   per-ray instruction count, not memory.
