@@ -49,7 +49,7 @@
 //!    space): an exact cast by [`super::MarchExact`].
 //!
 //! In a batch, the rays of a pose that steps 3 and 4 take are cast after the others,
-//! [`DEFER`] at a time, by MarchExact's interleaved lanes, whose traversals overlap
+//! sixteen at a time, by MarchExact's interleaved lanes, whose traversals overlap
 //! instead of each waiting out its own latency.
 //!
 //! **Trusted facets.** For each bin edge k of a block the build checks the facet from
