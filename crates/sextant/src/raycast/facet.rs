@@ -407,9 +407,9 @@ impl Kernel for Facet {
             FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
         };
         let max = self.frame.max_range_m as f32;
-        // The beams the table cannot answer are cast exactly after the others, [`DEFER`]
-        // at a time, by the exact march's interleaved lanes: one at a time, each waited
-        // for the latency of its own traversal.
+        // The beams the table cannot answer are cast exactly after the others, `DEFER` at
+        // a time, by the exact march's interleaved lanes rather than one by one, each
+        // waiting out its own traversal's latency.
         let mut pending = [0usize; DEFER];
         let mut n = 0;
         for (j, b) in beams.iter().enumerate() {
