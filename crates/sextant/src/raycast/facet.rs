@@ -59,14 +59,14 @@
 //! all of that stretch, every half cell, the cell half a cell before the line (along the
 //! wedge's middle direction) must be free and the one half a cell after it blocking. Such
 //! a facet's wall entry is within about half a cell of the intersection, so the query
-//! needs no grid reads. Facets seen within about 20° of grazing (stretch over 6 cells)
-//! are not checked.
+//! needs no grid reads. A facet that the wedge meets within about 15° of grazing (on
+//! 2-cell blocks: its stretch would exceed 6 cells) is never trusted.
 //!
 //! On the MIT basement's tight cloud of the bench (4000 × 61 rays, counted while
 //! developing it): 76 % of rays meet a facet, three quarters of those trusted; 14 % are
 //! free space; 7 % take step 2's traversal; 6.4 % meet an edge (step 3) and 1 % more end
 //! in an exact cast; 4.5 % start inside a wall (range 0).
-
+//!
 //! # Error model
 //! Approximate, with a bounded, measured error. The facet answers and the short
 //! traversals assume the ray free up to where they look; the table vouches for that from
@@ -79,7 +79,7 @@
 //! CARMEN logs) break the assumption: on ACES p99 is 2.8 cells (4.6 while the rays at an
 //! edge were traversed from where the near surface could begin instead of cast exactly).
 //! That is why it is not the default.
-
+//!
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`super::lut::MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
