@@ -705,7 +705,7 @@ mod tests {
         // beyond the longest stretch checked).
         assert!(facet_trusted(&notched, &frame, h0, h1, u, 1.5));
         assert!(!facet_trusted(&notched, &frame, h0, h1, u, 7.0));
-        // A line half a cell in front of the face, or slanted across it, is not the wall.
+        // A line a cell in front of the face, or slanted across it, is not the wall.
         assert!(!facet_trusted(
             &straight,
             &frame,
