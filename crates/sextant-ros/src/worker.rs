@@ -1,6 +1,6 @@
 //! The node's logic without the DDS layer: messages in (in arrival order, from an
 //! [`Inbox`]), the [`Localizer`] fed with them, and the answers out through an
-//! [`Outputs`] sink. The DDS side ([`crate::node`]) only moves messages between topics
+//! [`Outputs`] sink. The DDS side (`crate::node`) only moves messages between topics
 //! and this worker, so everything here is tested without a network.
 //!
 //! # What the worker keeps true

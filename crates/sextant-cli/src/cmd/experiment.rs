@@ -73,7 +73,7 @@ pub struct ExperimentArgs {
     /// Seconds simulated per run (default: what the experiment needs).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Also write each run's files (per_scan.csv, plots, ...) under DIR/run_<seed>/.
+    /// Also write each run's files (per_scan.csv, plots, ...) under DIR/run_SEED/.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

@@ -3,7 +3,7 @@
 //!
 //! CSV: W lines of W comma-separated values; line i is row z = i (measured range), column
 //! j is d = j (expected range); values printed with Rust's shortest round-trip format,
-//! i.e. full f64 precision. PNG: d to the right, z upwards, colour = T[z][d] on a square
+//! i.e. full f64 precision. PNG: d to the right, z upwards, colour = `T[z][d]` on a square
 //! root scale (the p_max row and the p_hit ridge would otherwise hide everything else).
 
 use anyhow::Context;

@@ -91,7 +91,7 @@ impl BeamModelParams {
     }
 }
 
-/// The precomputed table T[z][d] and its log.
+/// The precomputed table `T[z][d]` and its log.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BeamTable {
     width: usize,
@@ -183,7 +183,7 @@ impl BeamTable {
         (self.width - 1) as f64 * self.cell_m
     }
 
-    /// T[z][d].
+    /// `T[z][d]`.
     pub fn prob(&self, z: usize, d: usize) -> f64 {
         self.prob[z * self.width + d]
     }
@@ -209,7 +209,7 @@ impl BeamTable {
         }
     }
 
-    /// ln T[z][d] for a measured and an expected range in metres.
+    /// `ln T[z][d]` for a measured and an expected range in metres.
     #[inline]
     pub fn log_prob_m(&self, measured_m: f64, expected_m: f64) -> f64 {
         let z = self.cell_of_range(measured_m);
@@ -217,7 +217,7 @@ impl BeamTable {
         self.log_prob[z * self.width + d] as f64
     }
 
-    /// Σ_j ln T[z_j][d_j] for measured table cells `z` and expected ranges in metres.
+    /// `Σ_j ln T[z_j][d_j]` for measured table cells `z` and expected ranges in metres.
     ///
     /// This runs for every beam of every particle, so it is written for the CPU and
     /// stays exact: the expected cells are computed first for a block of beams, in a loop

@@ -2,7 +2,7 @@
 //! grid frame (continuous cell units, x along columns, y along rows) once, and every
 //! backend works there.
 //!
-//! - [`GridFrame`] holds `grid_from_map` pre-divided by the resolution, so a map-frame
+//! - `GridFrame` holds `grid_from_map` pre-divided by the resolution, so a map-frame
 //!   point becomes cells with two multiply-adds per axis.
 //! - In a batch, the heading of each pose is taken to the grid frame and its sine and
 //!   cosine computed **once per pose**; a beam's direction is then the rotation of the
@@ -12,7 +12,7 @@
 //!
 //! - A batch of many poses (the filter pattern) first asks the backend for its isotropic
 //!   free-distance bounds; with them (the exact marching backends) it finds, per beam, a
-//!   distance over which the rays of the whole cloud's core are free ([`CloudHint`]), and
+//!   distance over which the rays of the whole cloud's core are free (`CloudHint`), and
 //!   those rays start there. A tracking cloud on the 90 s Spielberg bag skips about 85 %
 //!   of each ray's length this way; the answer is unchanged.
 //!
