@@ -1,7 +1,7 @@
 //! Facet (our design): a range table whose two neighbouring headings name the **wall
 //! facet** a ray meets, so that one table read and one line intersection give the
 //! range from the true origin at the true heading; where the table cannot vouch for a
-//! facet, an exact cast ([`super::ConeStep`]) answers.
+//! facet, an exact cast ([`super::MarchExact`]) answers.
 //!
 //! # Idea
 //! A lookup table (RangeLibc's giant LUT, our [`super::Lut`]) answers with the range from

@@ -85,6 +85,30 @@
 //!   inside the wedge is likeliest); 144 bins (+10 %, 47 MiB; the bin count is the one the
 //!   other table backends get); 224 or 448 bins, which the budget gives 4-cell blocks
 //!   (+14 % / +24 %, p99 3.1 / 6.4 cells).
+//! - Where the landed Facet's work goes (callgrind with branch simulation, default build,
+//!   the tight cloud): 327 instructions and 1.9 mispredicted branches per ray. The exact
+//!   casts of the 7.4 % of rays at an edge or unconfirmed take 36 % of the instructions
+//!   and 61 % of the mispredictions, about 1600 instructions each: such a ray passes a
+//!   corner, where the free-distance bounds are 0 and the march goes cell by cell. Two
+//!   ways to spare them, neither faster (medians of 5 paired native runs on a loaded
+//!   host):
+//!   - Finer wedges: an edge wedge split into four again, the sub-wedge read as a
+//!     facet (22.8 against 22.8 M). It settles 2.98 of the 6.42 % of rays at an edge,
+//!     the cheaper ones; the exact casts' instructions fall by a third, but the
+//!     sub-wedge reads and their refining traversals cost nearly as much (2.4 % fewer
+//!     instructions in all), and the global spread's p99 went 0.25 → 1.04 cells. An
+//!     edge is a matter of parallax: a corner 2 m away moves by d / r ≈ 0.035 rad
+//!     between the block's point and an origin d = 1.4 cells from it, more than a
+//!     quarter wedge (0.014 rad), so a finer table at the block's point cannot tell which
+//!     side of the corner the ray passes.
+//!   - Locating the entry by grid reads every half cell along the ray, with the exact
+//!     boundary crossing between the last free and the first blocking read, in place of
+//!     the refining traversal and before the cast of an edge ray (which finds the near
+//!     surface for a quarter of them): 24.7 against 25.2 M, 400 instructions per ray,
+//!     global p99 1.14 cells.
+//!
+//!   Casting them with [`ConeStep`] instead of MarchExact's lanes: 31.5 against 32.7 M
+//!   (the global spread 10.3 against 15.3 M), 13 MiB more.
 
 pub mod bresenham;
 pub mod cddt;
