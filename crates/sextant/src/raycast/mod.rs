@@ -89,9 +89,8 @@
 //!   the tight cloud): 327 instructions and 1.9 mispredicted branches per ray. The exact
 //!   casts of the 7.4 % of rays at an edge or unconfirmed take 36 % of the instructions
 //!   and 61 % of the mispredictions, about 1600 instructions each: such a ray passes a
-//!   corner, where the free-distance bounds are 0 and the march goes cell by cell. Two
-//!   ways to spare them, neither faster (medians of 5 paired native runs on a loaded
-//!   host):
+//!   corner, where the free-distance bounds are 0 and the march goes cell by cell. Ways
+//!   to spare them, none faster (medians of 5 paired native runs on a loaded host):
 //!   - Finer wedges: an edge wedge split into four again, the sub-wedge read as a
 //!     facet (22.8 against 22.8 M). It settles 2.98 of the 6.42 % of rays at an edge,
 //!     the cheaper ones; the exact casts' instructions fall by a third, but the
@@ -106,9 +105,18 @@
 //!     the refining traversal and before the cast of an edge ray (which finds the near
 //!     surface for a quarter of them): 24.7 against 25.2 M, 400 instructions per ray,
 //!     global p99 1.14 cells.
+//!   - The corner itself: the build places where an edge wedge's near surface ends (four
+//!     bisection steps of exact casts), and a query takes the side of that corner the
+//!     ray passes, then the facet of the neighbouring wedge on that side (31.5 against
+//!     32.3 M, global spread 12.6 against 15.2 M, its p99 0.25 → 0.34 cells, build
+//!     2.1 s). Of the 6.4 % of rays at
+//!     an edge it settles 1.9 %: 2.2 % pass within 0.75 cells of the corner, and for 1.9 %
+//!     the neighbouring wedge is an edge too (short or grazing surfaces).
 //!
 //!   Casting them with [`ConeStep`] instead of MarchExact's lanes: 31.5 against 32.7 M
-//!   (the global spread 10.3 against 15.3 M), 13 MiB more.
+//!   (the global spread 10.3 against 15.3 M), 13 MiB more. Instruction counts mislead
+//!   here: callgrind runs the default build, in which MarchExact's lanes are far slower
+//!   than natively (the same corner variant: 26.4 against about 18 M there).
 
 pub mod bresenham;
 pub mod cddt;
