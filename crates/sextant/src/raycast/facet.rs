@@ -325,7 +325,7 @@ impl Facet {
                         continue;
                     }
                     let (r0, r1) = (f64::from(c0) * unit_cells, f64::from(c1) * unit_cells);
-                    if (r0 - r1).abs() > r0.min(r1) * slope_per_cell + ABS_TOL_CELLS {
+                    if jump(r0.min(r1), r0.max(r1), slope_per_cell) {
                         continue;
                     }
                     let h0 = (ox + r0 * edges[k].0, oy + r0 * edges[k].1);
@@ -534,10 +534,7 @@ impl Facet {
             f64::from(n1) * self.unit_cells,
         );
         let (lo, hi) = if r0 < r1 { (r0, r1) } else { (r1, r0) };
-        if n0 == RANGE_NONE
-            || n1 == RANGE_NONE
-            || hi - lo > lo * self.slope_per_cell + ABS_TOL_CELLS
-        {
+        if n0 == RANGE_NONE || n1 == RANGE_NONE || jump(lo, hi, self.slope_per_cell) {
             // An edge between the two edge rays: the ray meets the near surface or passes
             // it, which only an exact cast tells.
             return None;
@@ -569,6 +566,14 @@ impl Facet {
         // Not confirmed (a staircase wall, a slanted view): traverse exactly around t.
         self.refine(ray, t)
     }
+}
+
+/// Whether the ranges `lo` ≤ `hi` (cells) of a wedge's two edge rays differ by more than
+/// a straight wall allows across one bin: the build and the query must agree on it, since
+/// the trusted bit is only set on wedges the query reads as a facet.
+#[inline(always)]
+fn jump(lo: f64, hi: f64, slope_per_cell: f64) -> bool {
+    hi - lo > lo * slope_per_cell + ABS_TOL_CELLS
 }
 
 /// Whether the cell under a grid-frame point blocks in a row-major bitmap, `None` outside
