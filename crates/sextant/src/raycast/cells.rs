@@ -445,7 +445,7 @@ pub(crate) fn march_edt_lanes(
     let max = frame.max_range_m as f32;
     let mut next = 0;
     // The next beam that needs a march, its lane; beams with nothing to march are written.
-    let mut take = |out: &mut [f32]| -> Option<Lane> {
+    let take = |out: &mut [f32]| -> Option<Lane> {
         while next < beams.len() {
             let j = next;
             next += 1;
@@ -463,6 +463,40 @@ pub(crate) fn march_edt_lanes(
         }
         None
     };
+    march_lanes(cells, frame, min_bound, out, take);
+}
+
+/// [`march_edt_lanes`] for rays of any origins: `rays[i].1` is where ray i's range goes
+/// in `out` (metres). A batch that gathers the rays a table could not answer from several
+/// poses keeps every lane busy, where one pose's few leave lanes idle while the last
+/// finishes.
+#[inline(always)]
+pub(crate) fn march_edt_rays(
+    cells: &PaddedCells,
+    frame: &GridFrame,
+    rays: &[(Ray, u32)],
+    min_bound: u8,
+    out: &mut [f32],
+) {
+    let stride = cells.stride;
+    let mut next = rays.iter();
+    let take = |_: &mut [f32]| -> Option<Lane> {
+        let &(ray, j) = next.next()?;
+        Some(Lane::new(frame.dda(&ray, stride), j as usize, 0.0))
+    };
+    march_lanes(cells, frame, min_bound, out, take);
+}
+
+/// Steps [`LANES`] rays in turn, each lane refilled by `take` when its ray is done, until
+/// `take` has no more.
+#[inline(always)]
+fn march_lanes(
+    cells: &PaddedCells,
+    frame: &GridFrame,
+    min_bound: u8,
+    out: &mut [f32],
+    mut take: impl FnMut(&mut [f32]) -> Option<Lane>,
+) {
     let mut lanes = [None; LANES];
     for lane in lanes.iter_mut() {
         *lane = take(out);

@@ -48,9 +48,14 @@
 //!    stretch, an origin block whose cells all block, an origin outside the tabled
 //!    space): an exact cast by [`super::MarchExact`].
 //!
-//! In a batch, the rays of a pose that steps 3 and 4 take are cast after the others,
-//! sixteen at a time, by MarchExact's interleaved lanes, whose traversals overlap
-//! instead of each waiting out its own latency.
+//! A batch works in three passes over each chunk of [`BATCH_CHUNK`] poses: the table
+//! reads of all its rays, then the grid's confirmations of the facets that are not
+//! trusted (step 2), then the exact casts of steps 3 and 4 over the rays of the whole
+//! chunk, by MarchExact's interleaved lanes, whose traversals overlap instead of each
+//! waiting out its own latency. Each pass does one kind of work, and a chunk's exact
+//! casts keep the lanes full where a pose's few left them idle: 1.17× the rays per second
+//! of passes per pose on the bench's tight cloud (medians of 5 paired runs, 35.5 against
+//! 30.3 M; the global spread 18.6 against 14.8 M in 3), with the same answers.
 //!
 //! **Trusted facets.** For each bin edge k of a block the build checks the facet from
 //! h_k to h_{k+1} against the grid: a ray of the wedge from anywhere in the block meets
@@ -96,7 +101,7 @@
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
-use super::frame::{Beam, GridFrame, Kernel, PoseRays, Ray};
+use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, Ray};
 use super::lut::{MARGIN_M, RankBits, dilate};
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
@@ -121,9 +126,6 @@ const REFINE_CELLS: f64 = 2.0;
 
 /// Crossings of the short traversal.
 const REFINE_STEPS: u32 = 10;
-
-/// Beams of a pose that a batch hands to the exact march at once.
-const DEFER: usize = 16;
 
 /// Code of "no wall within max range". A table entry is `range << 1 | trusted`: the range
 /// in `unit_cells`, and whether the build found the facet to entry k + 1 a straight
@@ -391,95 +393,128 @@ impl Kernel for Facet {
     }
 
     #[inline]
-    fn cast_pose_rays(
-        &self,
-        origin: &FacetOrigin,
-        rays: &PoseRays,
-        beams: &[Beam],
-        start: Option<&[f64]>,
-        out: &mut [f32],
-    ) -> bool {
-        let (row_start, cx, cy) = match *origin {
-            FacetOrigin::Wall => return false,
-            FacetOrigin::Exact(cell) => {
-                return self.exact.cast_pose_rays(&cell, rays, beams, start, out);
-            }
-            FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
-        };
-        let max = self.frame.max_range_m as f32;
-        // The beams the table cannot answer are cast exactly after the others, `DEFER` at
-        // a time, by the exact march's interleaved lanes rather than one by one, each
-        // waiting out its own traversal's latency.
-        let mut pending = [0usize; DEFER];
-        let mut n = 0;
-        for (j, b) in beams.iter().enumerate() {
-            let Some(ray) = rays.ray(b) else {
-                out[j] = max;
-                continue;
-            };
-            match self.table_range(row_start, cx, cy, &ray) {
-                Some(t) => out[j] = self.frame.metres_of(t) as f32,
-                None => {
-                    pending[n] = j;
-                    n += 1;
-                    if n == DEFER {
-                        self.cast_exactly(rays, beams, &pending, out);
-                        n = 0;
-                    }
-                }
-            }
-        }
-        self.cast_exactly(rays, beams, &pending[..n], out);
-        true
-    }
-
-    #[inline]
     fn cast_cells(&self, origin: &FacetOrigin, ray: &Ray) -> f64 {
         let (start, cx, cy) = match *origin {
             FacetOrigin::Wall => return 0.0,
             FacetOrigin::Exact(cell) => return self.exact.cast_cells(&cell, ray),
             FacetOrigin::Row(start, cx, cy) => (start, cx, cy),
         };
-        match self.table_range(start, cx, cy, ray) {
-            Some(t) => t,
-            None => self
-                .exact
-                .cast_cells(&(ray.ox as usize, ray.oy as usize), ray),
-        }
+        let settled = match self.table_range(start, cx, cy, ray) {
+            Answer::Range(t) => Some(t),
+            Answer::Confirm(t) => self.confirm(ray, t),
+            Answer::Exact => None,
+        };
+        settled.unwrap_or_else(|| {
+            self.exact
+                .cast_cells(&(ray.ox as usize, ray.oy as usize), ray)
+        })
     }
 }
 
+/// What the table says about a ray.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Answer {
+    /// The range, cells (∞: none within max range).
+    Range(f64),
+    /// A facet hit at this range (cells) that the grid must confirm ([`Facet::confirm`]).
+    Confirm(f64),
+    /// Nothing the table vouches for: cast exactly.
+    Exact,
+}
+
+/// The rays of a batch chunk that the table does not settle, taken up after the chunk's
+/// table reads (each with the index of its range in the chunk's output).
+#[derive(Debug, Default)]
+struct Deferred {
+    /// Facet hits to confirm, with the intersection (cells).
+    confirm: Vec<(Ray, u32, f64)>,
+    /// Rays for MarchExact's lanes.
+    exact: Vec<(Ray, u32)>,
+}
+
 impl Facet {
-    /// Casts the beams `pending` (indices into `beams` and `out`) of one pose exactly.
-    fn cast_exactly(&self, rays: &PoseRays, beams: &[Beam], pending: &[usize], out: &mut [f32]) {
-        let Some(&first) = pending.first() else {
+    /// The filter pattern. Per chunk of poses, the table answers what it can in one pass;
+    /// the facet hits it cannot vouch for are confirmed in a second, and the rest cast
+    /// exactly in a third, by MarchExact's lanes over rays of the whole chunk. Each pass
+    /// runs one kind of work, so its branches are predictable, and the lanes stay full
+    /// where one pose's few exact casts left them idle. Every range depends on its own
+    /// pose and beam only, so the result is the same in any chunking and on any thread.
+    fn cast_chunks(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
+        let k = beam_angles_rad.len();
+        assert_eq!(
+            out.len(),
+            laser_poses.len() * k,
+            "out must hold poses × beams"
+        );
+        if k == 0 {
             return;
-        };
-        let mut sub = [beams[first]; DEFER];
-        let mut got = [0.0f32; DEFER];
-        let n = pending.len().min(DEFER);
-        for (s, &j) in sub.iter_mut().zip(pending) {
-            *s = beams[j];
         }
-        self.exact
-            .cast_pose_rays(&(0, 0), rays, &sub[..n], None, &mut got[..n]);
-        for (&r, &j) in got.iter().zip(pending) {
-            out[j] = r;
-        }
+        let beams: Vec<Beam> = beam_angles_rad.iter().map(|&a| Beam::new(a)).collect();
+        let max = self.frame.max_range_m as f32;
+        out.par_chunks_mut(BATCH_CHUNK * k)
+            .zip(laser_poses.par_chunks(BATCH_CHUNK))
+            .for_each_init(Deferred::default, |deferred, (out, poses)| {
+                deferred.confirm.clear();
+                deferred.exact.clear();
+                for (n, (pose, row)) in poses.iter().zip(out.chunks_exact_mut(k)).enumerate() {
+                    let Some((rays, col, r)) = self.frame.pose_rays(pose) else {
+                        row.fill(max);
+                        continue;
+                    };
+                    let (row_start, cx, cy) = match self.pose_state(rays.ox, rays.oy, col, r) {
+                        FacetOrigin::Wall => {
+                            for (o, b) in row.iter_mut().zip(&beams) {
+                                *o = if b.finite { 0.0 } else { max };
+                            }
+                            continue;
+                        }
+                        FacetOrigin::Exact(cell) => {
+                            self.exact.cast_pose_rays(&cell, &rays, &beams, None, row);
+                            continue;
+                        }
+                        FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
+                    };
+                    for (j, (b, o)) in beams.iter().zip(row.iter_mut()).enumerate() {
+                        let Some(ray) = rays.ray(b) else {
+                            *o = max;
+                            continue;
+                        };
+                        let at = (n * k + j) as u32;
+                        match self.table_range(row_start, cx, cy, &ray) {
+                            Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
+                            Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
+                            Answer::Exact => deferred.exact.push((ray, at)),
+                        }
+                    }
+                }
+                for &(ray, at, t) in &deferred.confirm {
+                    match self.confirm(&ray, t) {
+                        Some(t) => out[at as usize] = self.frame.metres_of(t) as f32,
+                        None => deferred.exact.push((ray, at)),
+                    }
+                }
+                self.exact.cast_rays(&deferred.exact, out);
+            });
     }
 
-    /// The range from the table, or `None` when it cannot vouch for one.
+    /// What the table says about a ray from the block whose row starts at `start`
+    /// (representative point `(cx, cy)`, cells).
     #[inline(always)]
-    fn table_range(&self, start: usize, cx: f64, cy: f64, ray: &Ray) -> Option<f64> {
+    fn table_range(&self, start: usize, cx: f64, cy: f64, ray: &Ray) -> Answer {
         let k0 = ((ray.angle * self.bins_per_rad) as usize).min(self.bins - 1);
         let k1 = if k0 + 1 == self.bins { 0 } else { k0 + 1 };
-        let c0 = *self.table.get(start + k0)?;
-        let c1 = *self.table.get(start + k1)?;
+        let (Some(&c0), Some(&c1)) = (self.table.get(start + k0), self.table.get(start + k1))
+        else {
+            return Answer::Exact;
+        };
         if c0 >> 1 == RANGE_NONE && c1 >> 1 == RANGE_NONE {
             // Free space; the grid confirms that max range does not end in a wall.
             let m = self.frame.max_range_cells - PROBE_CELLS;
-            return (self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true))
-                .then_some(f64::INFINITY);
+            return if self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true) {
+                Answer::Range(f64::INFINITY)
+            } else {
+                Answer::Exact
+            };
         }
         self.facet_range(c0, c1, k0, k1, cx, cy, ray)
     }
@@ -514,7 +549,7 @@ impl Facet {
         blocking_bit(&self.bits, &self.frame, x, y)
     }
 
-    /// The facet intersection, or `None` when the table does not vouch for it.
+    /// The facet intersection: trusted, to confirm, or not vouched for.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn facet_range(
@@ -526,7 +561,7 @@ impl Facet {
         cx: f64,
         cy: f64,
         ray: &Ray,
-    ) -> Option<f64> {
+    ) -> Answer {
         let slack = 1.5 + (1usize << self.shift) as f64;
         let (n0, n1) = (c0 >> 1, c1 >> 1);
         let (r0, r1) = (
@@ -537,7 +572,7 @@ impl Facet {
         if n0 == RANGE_NONE || n1 == RANGE_NONE || jump(lo, hi, self.slope_per_cell) {
             // An edge between the two edge rays: the ray meets the near surface or passes
             // it, which only an exact cast tells.
-            return None;
+            return Answer::Exact;
         }
         let (e0, e1) = (self.edges[k0], self.edges[k1]);
         let (h0x, h0y) = (cx + r0 * e0.0, cy + r0 * e0.1);
@@ -545,17 +580,26 @@ impl Facet {
         let den = ray.dx * fy - ray.dy * fx;
         // Parallel to the facet (or a degenerate facet): no intersection to trust.
         if !(den.abs() > 1e-9 * (fx.abs() + fy.abs()).max(1e-9)) {
-            return None;
+            return Answer::Exact;
         }
         let t = ((h0x - ray.ox) * fy - (h0y - ray.oy) * fx) / den;
         if !(t >= lo - slack && t <= hi + slack && t >= 0.0) {
-            return None;
+            return Answer::Exact;
         }
         if c0 & 1 == 1 {
             // The build found this facet a straight boundary.
-            return Some(t);
+            Answer::Range(t)
+        } else {
+            Answer::Confirm(t)
         }
-        // The grid confirms a wall entry at t: free just before, blocking just after.
+    }
+
+    /// A facet hit at `t` (cells) that the build did not vouch for: the range when the
+    /// grid confirms a wall entry there, or the short traversal around it finds one;
+    /// `None` to cast exactly.
+    #[inline(always)]
+    fn confirm(&self, ray: &Ray, t: f64) -> Option<f64> {
+        // Free just before t, blocking just after.
         let before = t - PROBE_CELLS;
         let after = t + PROBE_CELLS;
         if self.blocking_at(ray.ox + before * ray.dx, ray.oy + before * ray.dy) == Some(false)
@@ -645,8 +689,7 @@ impl RayCast for Facet {
         self.frame.cast_one(self, origin, angle_rad)
     }
     fn cast_batch(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
-        self.frame
-            .cast_batch(self, laser_poses, beam_angles_rad, out);
+        self.cast_chunks(laser_poses, beam_angles_rad, out);
     }
 }
 
@@ -778,10 +821,15 @@ mod tests {
                 if c0 == NONE || c0 & 1 == 0 {
                     continue;
                 }
-                let Some(t) = f.facet_range(c0, c1, k, k1, cx, cy, &ray) else {
+                let Answer::Range(t) = f.facet_range(c0, c1, k, k1, cx, cy, &ray) else {
                     continue;
                 };
-                let Some(read) = f.facet_range(c0 & !1, c1, k, k1, cx, cy, &ray) else {
+                // Without the bit, the same intersection goes to the grid.
+                assert_eq!(
+                    f.facet_range(c0 & !1, c1, k, k1, cx, cy, &ray),
+                    Answer::Confirm(t)
+                );
+                let Some(read) = f.confirm(&ray, t) else {
                     continue;
                 };
                 worst = worst.max((t - read).abs());

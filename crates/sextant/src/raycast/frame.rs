@@ -308,6 +308,19 @@ impl GridFrame {
         Some(h.start_cells.iter().sum::<f64>() / h.start_cells.len() as f64)
     }
 
+    /// A map-frame pose in the grid frame, with its origin cell; `None` when the origin is
+    /// outside the grid or not finite, or the heading not finite (every beam: max range).
+    #[inline]
+    pub(crate) fn pose_rays(&self, pose: &Pose2) -> Option<(PoseRays, usize, usize)> {
+        if !pose.theta.is_finite() {
+            return None;
+        }
+        let (ox, oy, col, row) = self.origin_cells(pose.x, pose.y)?;
+        let th = wrap_angle(pose.theta - self.grid_theta);
+        let (sp, cp) = th.sin_cos();
+        Some((PoseRays { ox, oy, th, sp, cp }, col, row))
+    }
+
     /// One pose's beams (`fan`: their angles when all are finite, for
     /// [`Kernel::cast_pose_m`]); `start[j]`, when given, is a distance (cells) over which
     /// beam j is known to be free.
@@ -322,22 +335,14 @@ impl GridFrame {
         start: Option<&[f64]>,
     ) {
         let max = self.max_range_m as f32;
-        let origin = if pose.theta.is_finite() {
-            self.origin_cells(pose.x, pose.y)
-        } else {
-            None
-        };
-        let Some((ox, oy, col, r)) = origin else {
+        let Some((rays, col, r)) = self.pose_rays(pose) else {
             row.fill(max);
             return;
         };
-        let th = wrap_angle(pose.theta - self.grid_theta);
-        let state = kernel.pose_state(ox, oy, col, r);
-        if fan.is_some_and(|angles| kernel.cast_pose_m(&state, th, angles, row)) {
+        let state = kernel.pose_state(rays.ox, rays.oy, col, r);
+        if fan.is_some_and(|angles| kernel.cast_pose_m(&state, rays.th, angles, row)) {
             return;
         }
-        let (sp, cp) = th.sin_cos();
-        let rays = PoseRays { ox, oy, th, sp, cp };
         if kernel.cast_pose_rays(&state, &rays, beams, start, row) {
             return;
         }

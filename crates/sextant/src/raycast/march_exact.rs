@@ -24,7 +24,7 @@
 //! that wall, so it steps in short strides. [`super::ConeStep`] removes it with directional
 //! bounds.
 
-use super::cells::{PaddedCells, march_edt, march_edt_lanes};
+use super::cells::{PaddedCells, march_edt, march_edt_lanes, march_edt_rays};
 use super::exact::Blocking;
 use super::frame::{Beam, GridFrame, Kernel, PoseRays, Ray};
 use super::{Backend, RayCast, RayCastConfig, RayCastError};
@@ -51,6 +51,15 @@ impl MarchExact {
             frame: GridFrame::new(&g, config.max_range_m),
             cells: PaddedCells::new(&b.blocks, g.width(), g.height(), true),
         })
+    }
+}
+
+impl MarchExact {
+    /// Casts rays of any origins, writing ray i's range (metres) to `out[rays[i].1]`,
+    /// several at a time as a batch's beams are.
+    #[inline]
+    pub(crate) fn cast_rays(&self, rays: &[(Ray, u32)], out: &mut [f32]) {
+        march_edt_rays(&self.cells, &self.frame, rays, MIN_JUMP, out);
     }
 }
 
