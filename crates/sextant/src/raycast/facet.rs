@@ -55,7 +55,12 @@
 //! waiting out its own latency. Each pass does one kind of work, and a chunk's exact
 //! casts keep the lanes full where a pose's few left them idle: 1.17× the rays per second
 //! of passes per pose on the bench's tight cloud (medians of 5 paired runs, 35.5 against
-//! 30.3 M; the global spread 18.6 against 14.8 M in 3), with the same answers.
+//! 30.3 M; the global spread 18.6 against 14.8 M in 3), with the same answers. The table
+//! pass itself runs over a pose's beams as arrays (directions, bins, entries, then the
+//! intersection without branches, the bin-edge directions turned from the ray's own
+//! rather than read from a table), which the compiler turns into vector code: 1.10×
+//! again (38.7 against 35.3 M; global 17.3 against 16.6 M), the same answers up to
+//! float rounding.
 //!
 //! **Trusted facets.** For each bin edge k of a block the build checks the facet from
 //! h_k to h_{k+1} against the grid: a ray of the wedge from anywhere in the block meets
@@ -101,7 +106,7 @@
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
-use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, Ray};
+use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray};
 use super::lut::{MARGIN_M, RankBits, dilate};
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
@@ -135,6 +140,22 @@ const NONE: u16 = u16::MAX;
 /// The range part of [`NONE`].
 const RANGE_NONE: u16 = NONE >> 1;
 
+/// [`Facet::wedge_code`]: nothing the table vouches for, cast exactly.
+const EXACT: u8 = 0;
+/// [`Facet::wedge_code`]: a trusted facet's intersection is the range.
+const RANGE: u8 = 1;
+/// [`Facet::wedge_code`]: a facet intersection the grid must confirm.
+const CONFIRM: u8 = 2;
+/// [`Facet::wedge_code`]: both edge rays reach max range.
+const FREE: u8 = 3;
+
+/// Bins at most this wide (radians; 63 bins or more) turn the ray's direction to the bin
+/// edges by [`small_cos_sin`]; wider ones call `sin_cos`.
+const SERIES_MAX_RAD: f64 = 0.1;
+
+/// Beams of a pose that a batch's table pass takes at once.
+const FAN: usize = 64;
+
 /// A trusted facet's boundary lies within this of its line along the wedge, cells.
 const TRUST_CELLS: f64 = 0.5;
 
@@ -166,12 +187,12 @@ pub struct Facet {
     rep_of_row: Vec<u8>,
     /// Candidate representative points, relative to the block's lower-left corner, cells.
     reps: Vec<(f64, f64)>,
-    /// Unit vectors of the bin edges, grid frame.
-    edges: Vec<(f64, f64)>,
     shift: u32,
     blocks_wide: usize,
     bins: usize,
     bins_per_rad: f64,
+    /// Bin width, radians.
+    bin_rad: f64,
     unit_cells: f64,
     /// Largest range difference across one bin, per cell of range.
     slope_per_cell: f64,
@@ -346,11 +367,11 @@ impl Facet {
             table,
             rep_of_row,
             reps,
-            edges,
             shift,
             blocks_wide,
             bins: theta_bins,
             bins_per_rad: theta_bins as f64 / TAU,
+            bin_rad: TAU / theta_bins as f64,
             unit_cells,
             slope_per_cell,
         })
@@ -422,6 +443,26 @@ enum Answer {
     Exact,
 }
 
+/// A batch's beams, and their directions as arrays for the table pass.
+#[derive(Debug)]
+struct Fan {
+    beams: Vec<Beam>,
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+    angle: Vec<f64>,
+}
+
+impl Fan {
+    fn new(beams: Vec<Beam>) -> Self {
+        Self {
+            cos: beams.iter().map(|b| b.cos).collect(),
+            sin: beams.iter().map(|b| b.sin).collect(),
+            angle: beams.iter().map(|b| b.angle).collect(),
+            beams,
+        }
+    }
+}
+
 /// The rays of a batch chunk that the table does not settle, taken up after the chunk's
 /// table reads (each with the index of its range in the chunk's output).
 #[derive(Debug, Default)]
@@ -449,7 +490,7 @@ impl Facet {
         if k == 0 {
             return;
         }
-        let beams: Vec<Beam> = beam_angles_rad.iter().map(|&a| Beam::new(a)).collect();
+        let fan = Fan::new(beam_angles_rad.iter().map(|&a| Beam::new(a)).collect());
         let max = self.frame.max_range_m as f32;
         out.par_chunks_mut(BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(BATCH_CHUNK))
@@ -463,28 +504,24 @@ impl Facet {
                     };
                     let (row_start, cx, cy) = match self.pose_state(rays.ox, rays.oy, col, r) {
                         FacetOrigin::Wall => {
-                            for (o, b) in row.iter_mut().zip(&beams) {
+                            for (o, b) in row.iter_mut().zip(&fan.beams) {
                                 *o = if b.finite { 0.0 } else { max };
                             }
                             continue;
                         }
                         FacetOrigin::Exact(cell) => {
-                            self.exact.cast_pose_rays(&cell, &rays, &beams, None, row);
+                            self.exact
+                                .cast_pose_rays(&cell, &rays, &fan.beams, None, row);
                             continue;
                         }
                         FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
                     };
-                    for (j, (b, o)) in beams.iter().zip(row.iter_mut()).enumerate() {
-                        let Some(ray) = rays.ray(b) else {
-                            *o = max;
-                            continue;
-                        };
-                        let at = (n * k + j) as u32;
-                        match self.table_range(row_start, cx, cy, &ray) {
-                            Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
-                            Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
-                            Answer::Exact => deferred.exact.push((ray, at)),
-                        }
+                    let origin = (row_start, cx, cy);
+                    let base = (n * k) as u32;
+                    if self.bin_rad <= SERIES_MAX_RAD {
+                        self.table_pass::<true>(&fan, &rays, origin, row, base, deferred);
+                    } else {
+                        self.table_pass::<false>(&fan, &rays, origin, row, base, deferred);
                     }
                 }
                 for &(ray, at, t) in &deferred.confirm {
@@ -497,26 +534,112 @@ impl Facet {
             });
     }
 
+    /// The table pass over one pose's beams (`origin`: its block's row start and
+    /// representative point): settled ranges go to `row` (metres), the rest to
+    /// `deferred` with their index `base + j` in the chunk's output. In slices of [`FAN`]
+    /// beams: the rays and their bins, then the table reads, then [`Facet::wedge_code`]
+    /// (vector code), then one pass that sorts the answers. `SERIES`: whether the bins are
+    /// narrow enough for [`small_cos_sin`] ([`SERIES_MAX_RAD`]).
+    #[inline(always)]
+    fn table_pass<const SERIES: bool>(
+        &self,
+        fan: &Fan,
+        rays: &PoseRays,
+        origin: (usize, f64, f64),
+        row: &mut [f32],
+        base: u32,
+        deferred: &mut Deferred,
+    ) {
+        let (row_start, cx, cy) = origin;
+        let bins = self.bins;
+        let Some(entries) = self.table.get(row_start..row_start + bins) else {
+            // Not a row of the table (cannot happen for a row from `pose_state`).
+            self.exact
+                .cast_pose_rays(&(0, 0), rays, &fan.beams, None, row);
+            return;
+        };
+        let max = self.frame.max_range_m as f32;
+        for (j0, row) in (0..).step_by(FAN).zip(row.chunks_mut(FAN)) {
+            let n = row.len();
+            let (cos, sin) = (&fan.cos[j0..j0 + n], &fan.sin[j0..j0 + n]);
+            let angle = &fan.angle[j0..j0 + n];
+            // Structure of arrays, so that the loops below become vector code.
+            let (mut dx, mut dy, mut th) = ([0.0f64; FAN], [0.0f64; FAN], [0.0f64; FAN]);
+            let mut k0 = [0usize; FAN];
+            for i in 0..n {
+                let ray = rays.ray_of(cos[i], sin[i], angle[i]);
+                (dx[i], dy[i], th[i]) = (ray.dx, ray.dy, ray.angle);
+                k0[i] = self.bin_of(ray.angle);
+            }
+            let (mut c0, mut c1) = ([0u16; FAN], [0u16; FAN]);
+            for i in 0..n {
+                let k1 = if k0[i] + 1 == bins { 0 } else { k0[i] + 1 };
+                (c0[i], c1[i]) = (entries[k0[i]], entries[k1]);
+            }
+            let (mut code, mut t) = ([EXACT; FAN], [0.0f64; FAN]);
+            for i in 0..n {
+                let ray = rays.ray_with(dx[i], dy[i], th[i]);
+                let delta = th[i] - k0[i] as f64 * self.bin_rad;
+                (code[i], t[i]) = self.wedge_code::<SERIES>(c0[i], c1[i], delta, &ray, cx, cy);
+            }
+            for (i, o) in row.iter_mut().enumerate() {
+                if !fan.beams[j0 + i].finite {
+                    *o = max;
+                    continue;
+                }
+                let ray = rays.ray_with(dx[i], dy[i], th[i]);
+                let at = base + (j0 + i) as u32;
+                match self.answer(code[i], t[i], &ray) {
+                    Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
+                    Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
+                    Answer::Exact => deferred.exact.push((ray, at)),
+                }
+            }
+        }
+    }
+
     /// What the table says about a ray from the block whose row starts at `start`
     /// (representative point `(cx, cy)`, cells).
     #[inline(always)]
     fn table_range(&self, start: usize, cx: f64, cy: f64, ray: &Ray) -> Answer {
-        let k0 = ((ray.angle * self.bins_per_rad) as usize).min(self.bins - 1);
+        let k0 = self.bin_of(ray.angle);
         let k1 = if k0 + 1 == self.bins { 0 } else { k0 + 1 };
         let (Some(&c0), Some(&c1)) = (self.table.get(start + k0), self.table.get(start + k1))
         else {
             return Answer::Exact;
         };
-        if c0 >> 1 == RANGE_NONE && c1 >> 1 == RANGE_NONE {
-            // Free space; the grid confirms that max range does not end in a wall.
-            let m = self.frame.max_range_cells - PROBE_CELLS;
-            return if self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true) {
-                Answer::Range(f64::INFINITY)
-            } else {
-                Answer::Exact
-            };
+        let delta = ray.angle - k0 as f64 * self.bin_rad;
+        let (code, t) = if self.bin_rad <= SERIES_MAX_RAD {
+            self.wedge_code::<true>(c0, c1, delta, ray, cx, cy)
+        } else {
+            self.wedge_code::<false>(c0, c1, delta, ray, cx, cy)
+        };
+        self.answer(code, t, ray)
+    }
+
+    /// The bin edge at or below a heading in `[0, 2π)`.
+    #[inline(always)]
+    fn bin_of(&self, angle: f64) -> usize {
+        ((angle * self.bins_per_rad) as usize).min(self.bins - 1)
+    }
+
+    /// The [`Answer`] of a [`Facet::wedge_code`].
+    #[inline(always)]
+    fn answer(&self, code: u8, t: f64, ray: &Ray) -> Answer {
+        match code {
+            RANGE => Answer::Range(t),
+            CONFIRM => Answer::Confirm(t),
+            FREE => {
+                // The grid confirms that max range does not end in a wall.
+                let m = self.frame.max_range_cells - PROBE_CELLS;
+                if self.blocking_at(ray.ox + m * ray.dx, ray.oy + m * ray.dy) != Some(true) {
+                    Answer::Range(f64::INFINITY)
+                } else {
+                    Answer::Exact
+                }
+            }
+            _ => Answer::Exact,
         }
-        self.facet_range(c0, c1, k0, k1, cx, cy, ray)
     }
 
     /// The exact traversal from `t0` for at most `steps` crossings, assuming the ray free
@@ -549,49 +672,68 @@ impl Facet {
         blocking_bit(&self.bits, &self.frame, x, y)
     }
 
-    /// The facet intersection: trusted, to confirm, or not vouched for.
+    /// What the wedge with table entries `c0` (at bin edge k0) and `c1` (edge k0 + 1) says
+    /// about a ray `delta` radians past edge k0, from a block whose representative point
+    /// is `(cx, cy)`: one of [`EXACT`], [`RANGE`], [`CONFIRM`] and [`FREE`], and for the
+    /// two in between the facet intersection (cells). Free of branches, so that a loop
+    /// over a pose's beams becomes vector code.
+    ///
+    /// The edge directions e(φ_k0) and e(φ_k0+1) are the ray's own turned by −δ and
+    /// Δ − δ, so that no table of directions is read; with `SERIES` (bins up to
+    /// [`SERIES_MAX_RAD`] wide) the turns' cosines and sines come from [`small_cos_sin`].
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn facet_range(
+    fn wedge_code<const SERIES: bool>(
         &self,
         c0: u16,
         c1: u16,
-        k0: usize,
-        k1: usize,
+        delta: f64,
+        ray: &Ray,
         cx: f64,
         cy: f64,
-        ray: &Ray,
-    ) -> Answer {
+    ) -> (u8, f64) {
         let slack = 1.5 + (1usize << self.shift) as f64;
         let (n0, n1) = (c0 >> 1, c1 >> 1);
         let (r0, r1) = (
             f64::from(n0) * self.unit_cells,
             f64::from(n1) * self.unit_cells,
         );
-        let (lo, hi) = if r0 < r1 { (r0, r1) } else { (r1, r0) };
-        if n0 == RANGE_NONE || n1 == RANGE_NONE || jump(lo, hi, self.slope_per_cell) {
-            // An edge between the two edge rays: the ray meets the near surface or passes
-            // it, which only an exact cast tells.
-            return Answer::Exact;
-        }
-        let (e0, e1) = (self.edges[k0], self.edges[k1]);
-        let (h0x, h0y) = (cx + r0 * e0.0, cy + r0 * e0.1);
-        let (fx, fy) = (cx + r1 * e1.0 - h0x, cy + r1 * e1.1 - h0y);
+        let (lo, hi) = (r0.min(r1), r0.max(r1));
+        let (none0, none1) = (n0 == RANGE_NONE, n1 == RANGE_NONE);
+        let turn = |a: f64| {
+            if SERIES {
+                small_cos_sin(a)
+            } else {
+                let (sin, cos) = a.sin_cos();
+                (cos, sin)
+            }
+        };
+        let (cos0, sin0) = turn(delta);
+        let (cos1, sin1) = turn(self.bin_rad - delta);
+        let (e0x, e0y) = (ray.dx * cos0 + ray.dy * sin0, ray.dy * cos0 - ray.dx * sin0);
+        let (e1x, e1y) = (ray.dx * cos1 - ray.dy * sin1, ray.dy * cos1 + ray.dx * sin1);
+        let (h0x, h0y) = (cx + r0 * e0x, cy + r0 * e0y);
+        let (fx, fy) = (cx + r1 * e1x - h0x, cy + r1 * e1y - h0y);
         let den = ray.dx * fy - ray.dy * fx;
-        // Parallel to the facet (or a degenerate facet): no intersection to trust.
-        if !(den.abs() > 1e-9 * (fx.abs() + fy.abs()).max(1e-9)) {
-            return Answer::Exact;
-        }
         let t = ((h0x - ray.ox) * fy - (h0y - ray.oy) * fx) / den;
-        if !(t >= lo - slack && t <= hi + slack && t >= 0.0) {
-            return Answer::Exact;
-        }
-        if c0 & 1 == 1 {
-            // The build found this facet a straight boundary.
-            Answer::Range(t)
+        // A facet: both edge rays hit, without an edge between them (the ray meets the
+        // near surface or passes it, which only an exact cast tells), the ray not
+        // parallel to the facet (nor the facet degenerate), and t near the two ranges.
+        let facet = !none0
+            & !none1
+            & !jump(lo, hi, self.slope_per_cell)
+            & (den.abs() > 1e-9 * (fx.abs() + fy.abs()).max(1e-9))
+            & (t >= lo - slack)
+            & (t <= hi + slack)
+            & (t >= 0.0);
+        // The trusted bit: the build found this facet a straight boundary.
+        let code = if none0 & none1 {
+            FREE
+        } else if facet {
+            if c0 & 1 == 1 { RANGE } else { CONFIRM }
         } else {
-            Answer::Confirm(t)
-        }
+            EXACT
+        };
+        (code, t)
     }
 
     /// A facet hit at `t` (cells) that the build did not vouch for: the range when the
@@ -618,6 +760,16 @@ impl Facet {
 #[inline(always)]
 fn jump(lo: f64, hi: f64, slope_per_cell: f64) -> bool {
     hi - lo > lo * slope_per_cell + ABS_TOL_CELLS
+}
+
+/// cos δ and sin δ by their Taylor series to δ⁶ and δ⁷: the truncation is below δ⁸/8!,
+/// 2.5·10⁻¹³ at δ = 0.1 ([`SERIES_MAX_RAD`]) and 4·10⁻¹⁵ at 0.06 (112 bins).
+#[inline(always)]
+fn small_cos_sin(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let cos = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+    let sin = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+    (cos, sin)
 }
 
 /// Whether the cell under a grid-frame point blocks in a row-major bitmap, `None` outside
@@ -683,7 +835,6 @@ impl RayCast for Facet {
             + self.table.capacity() * 2
             + self.rep_of_row.capacity()
             + self.reps.capacity() * 16
-            + self.edges.capacity() * 16
     }
     fn cast(&self, origin: Point2, angle_rad: f64) -> f64 {
         self.frame.cast_one(self, origin, angle_rad)
@@ -821,13 +972,14 @@ mod tests {
                 if c0 == NONE || c0 & 1 == 0 {
                     continue;
                 }
-                let Answer::Range(t) = f.facet_range(c0, c1, k, k1, cx, cy, &ray) else {
+                let delta = angle - k as f64 * f.bin_rad;
+                let (RANGE, t) = f.wedge_code::<true>(c0, c1, delta, &ray, cx, cy) else {
                     continue;
                 };
                 // Without the bit, the same intersection goes to the grid.
                 assert_eq!(
-                    f.facet_range(c0 & !1, c1, k, k1, cx, cy, &ray),
-                    Answer::Confirm(t)
+                    f.wedge_code::<true>(c0 & !1, c1, delta, &ray, cx, cy),
+                    (CONFIRM, t)
                 );
                 let Some(read) = f.confirm(&ray, t) else {
                     continue;
@@ -838,5 +990,54 @@ mod tests {
         }
         assert!(checked > 1000, "only {checked} trusted answers checked");
         assert!(worst < 1.0, "trust moved an answer by {worst} cells");
+    }
+
+    /// The bin-edge turns by series give the answers of `sin_cos` (same code, ranges
+    /// within 10⁻⁹ cells) on every wedge of sampled blocks.
+    #[test]
+    fn series_turns_match_sin_cos() {
+        let grid = super::super::testing::floor_plan(Pose2::IDENTITY, 3);
+        let config = RayCastConfig {
+            max_range_m: 5.0,
+            unknown_blocks: false,
+        };
+        let f = Facet::new(&grid, config, 112).unwrap();
+        assert!(f.bin_rad <= SERIES_MAX_RAD);
+        let width = grid.geometry().width();
+        let mut facets = 0;
+        for (i, _) in grid
+            .enclosed_free_mask()
+            .iter()
+            .enumerate()
+            .filter(|&(_, &m)| m)
+            .step_by(11)
+        {
+            let (ox, oy) = ((i % width) as f64 + 0.7, (i / width) as f64 + 0.2);
+            let FacetOrigin::Row(start, cx, cy) = f.pose_state(ox, oy, i % width, i / width) else {
+                continue;
+            };
+            for k in 0..f.bins {
+                let (c0, c1) = (f.table[start + k], f.table[start + (k + 1) % f.bins]);
+                for frac in [0.0, 0.3, 0.97] {
+                    let delta = frac * f.bin_rad;
+                    let angle = k as f64 * f.bin_rad + delta;
+                    let ray = Ray {
+                        ox,
+                        oy,
+                        dx: angle.cos(),
+                        dy: angle.sin(),
+                        angle,
+                    };
+                    let (a, ta) = f.wedge_code::<true>(c0, c1, delta, &ray, cx, cy);
+                    let (b, tb) = f.wedge_code::<false>(c0, c1, delta, &ray, cx, cy);
+                    assert_eq!(a, b, "block row {start}, bin {k}, δ {delta}");
+                    if a == RANGE || a == CONFIRM {
+                        assert!((ta - tb).abs() < 1e-9, "{ta} against {tb}");
+                        facets += 1;
+                    }
+                }
+            }
+        }
+        assert!(facets > 1000, "only {facets} facet answers compared");
     }
 }

@@ -124,13 +124,31 @@ impl PoseRays {
     /// The ray of a beam, or `None` for a beam that is not finite.
     #[inline]
     pub fn ray(&self, b: &Beam) -> Option<Ray> {
-        b.finite.then(|| Ray {
+        b.finite.then(|| self.ray_of(b.cos, b.sin, b.angle))
+    }
+
+    /// The pose's ray along a grid-frame direction and heading.
+    #[inline(always)]
+    pub fn ray_with(&self, dx: f64, dy: f64, angle: f64) -> Ray {
+        Ray {
             ox: self.ox,
             oy: self.oy,
-            dx: self.cp * b.cos - self.sp * b.sin,
-            dy: self.sp * b.cos + self.cp * b.sin,
-            angle: wrap_positive(self.th + b.angle),
-        })
+            dx,
+            dy,
+            angle,
+        }
+    }
+
+    /// The ray of a finite beam given by its angle (wrapped to (−π, π]), cosine and sine.
+    #[inline(always)]
+    pub fn ray_of(&self, cos: f64, sin: f64, angle: f64) -> Ray {
+        Ray {
+            ox: self.ox,
+            oy: self.oy,
+            dx: self.cp * cos - self.sp * sin,
+            dy: self.sp * cos + self.cp * sin,
+            angle: wrap_positive(self.th + angle),
+        }
     }
 }
 
@@ -511,7 +529,7 @@ impl Beam {
 }
 
 /// An angle in (−2π, 2π] wrapped to `[0, 2π)`.
-#[inline]
+#[inline(always)]
 pub(crate) fn wrap_positive(mut a: f64) -> f64 {
     if a < 0.0 {
         a += TAU;
