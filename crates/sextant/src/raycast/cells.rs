@@ -463,43 +463,45 @@ pub(crate) fn march_edt_lanes(
         }
         None
     };
-    march_lanes(cells, frame, min_bound, out, take);
+    let done = |out: &mut [f32], j: usize, range: f64| out[j] = frame.metres_of(range) as f32;
+    march_lanes(cells, min_bound, out, take, done);
 }
 
-/// [`march_edt_lanes`] for rays of any origins: `rays[i].1` is where ray i's range goes
-/// in `out` (metres). A batch that gathers the rays a table could not answer from several
-/// poses keeps every lane busy, where one pose's few leave lanes idle while the last
-/// finishes.
+/// [`march_edt_lanes`] for rays of any origins: `done(i, range)` with ray i's range
+/// (cells; ∞ when it meets nothing before its end). A batch that gathers the rays a table
+/// could not answer from several poses keeps every lane busy, where one pose's few leave
+/// lanes idle while the last finishes.
 #[inline(always)]
-pub(crate) fn march_edt_rays(
+pub(crate) fn march_edt_rays<F: FnMut(usize, f64)>(
     cells: &PaddedCells,
     frame: &GridFrame,
-    rays: &[(Ray, u32)],
+    rays: &[Ray],
     min_bound: u8,
-    out: &mut [f32],
+    mut done: F,
 ) {
     let stride = cells.stride;
-    let mut next = rays.iter();
-    let take = |_: &mut [f32]| -> Option<Lane> {
-        let &(ray, j) = next.next()?;
-        Some(Lane::new(frame.dda(&ray, stride), j as usize, 0.0))
+    let mut next = rays.iter().enumerate();
+    let take = |_: &mut F| -> Option<Lane> {
+        let (i, ray) = next.next()?;
+        Some(Lane::new(frame.dda(ray, stride), i, 0.0))
     };
-    march_lanes(cells, frame, min_bound, out, take);
+    let finish = |done: &mut F, i: usize, range: f64| done(i, range);
+    march_lanes(cells, min_bound, &mut done, take, finish);
 }
 
-/// Steps [`LANES`] rays in turn, each lane refilled by `take` when its ray is done, until
-/// `take` has no more.
+/// Steps [`LANES`] rays in turn, each lane refilled by `take` when its ray is done (its
+/// range, cells, to `done` with its index), until `take` has no more.
 #[inline(always)]
-fn march_lanes(
+fn march_lanes<S: ?Sized>(
     cells: &PaddedCells,
-    frame: &GridFrame,
     min_bound: u8,
-    out: &mut [f32],
-    mut take: impl FnMut(&mut [f32]) -> Option<Lane>,
+    state: &mut S,
+    mut take: impl FnMut(&mut S) -> Option<Lane>,
+    mut done: impl FnMut(&mut S, usize, f64),
 ) {
     let mut lanes = [None; LANES];
     for lane in lanes.iter_mut() {
-        *lane = take(out);
+        *lane = take(state);
     }
     loop {
         let mut active = false;
@@ -507,8 +509,8 @@ fn march_lanes(
             let Some(lane) = slot else { continue };
             active = true;
             if let Some(range) = lane.step(cells, min_bound) {
-                out[lane.beam] = frame.metres_of(range) as f32;
-                *slot = take(out);
+                done(state, lane.beam, range);
+                *slot = take(state);
             }
         }
         if !active {

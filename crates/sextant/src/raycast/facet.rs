@@ -73,7 +73,7 @@
 //! 2-cell blocks: its stretch would exceed 6 cells) is never trusted.
 //!
 //! On the MIT basement's tight cloud of the bench (4000 × 61 rays, counted while
-//! developing it): 76 % of rays meet a facet, three quarters of those trusted; 14 % are
+//! developing it, at 112 bins): 76 % of rays meet a facet, three quarters of those trusted; 14 % are
 //! free space; 7 % take step 2's traversal; 6.4 % meet an edge (step 3) and 1 % more end
 //! in an exact cast; 4.5 % start inside a wall (range 0).
 //!
@@ -81,7 +81,7 @@
 //! Approximate, with a bounded, measured error. The facet answers and the short
 //! traversals assume the ray free up to where they look; the table vouches for that from
 //! the two edge rays of the wedge the ray lies in, so a feature thinner than the wedge
-//! (r·Δ wide: 0.28 cells at 5 m, 0.05 m cells, 112 bins) that pokes into it without
+//! (r·Δ wide: 0.2 m at 5 m with the basement's 159 bins) that pokes into it without
 //! touching either edge ray can be missed. A trusted facet's answer is within about half a
 //! cell of the wall entry. On the basement (random free-space queries): p95 0.12 cells,
 //! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
@@ -95,11 +95,15 @@
 //!   [`super::lut::MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
-//!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`]: 2
-//!   on the basement at 112 bins (37.5 MiB in all).
-//! - Build: an EDT, then one exact cast per tabled block and bin edge and the trust check
-//!   of its facet, in parallel (1.3 s on the basement on two threads; 0.6 s without the
-//!   check).
+//!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
+//!   the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
+//!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
+//!   for 112 on the basement, 2-cell blocks and 159 bins (51.7 MiB in all; 37.5 MiB at
+//!   112, where the bench's tight cloud ran at 0.72× the rays per second, 38.3 against
+//!   53.2 M, the same run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
+//! - Build: an EDT, then one exact cast per tabled block and bin edge (a block's edges
+//!   through MarchExact's lanes) and the trust check of its facet, in parallel (1.4–1.6 s
+//!   on the basement on two threads at 159 bins; the trust check is about half).
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
@@ -116,6 +120,10 @@ use std::f64::consts::TAU;
 
 /// The most bytes the range table may take; the block side grows to fit.
 pub const TABLE_BUDGET_BYTES: usize = 48 << 20;
+
+/// The most heading bins the table takes when its budget holds more than asked for at the
+/// block side that the asked-for count needs.
+pub const FINE_BINS: usize = 160;
 
 /// A straight wall seen at up to atan(SLOPE_TOL) from its normal passes the jump test.
 const SLOPE_TOL: f64 = 4.0;
@@ -211,7 +219,8 @@ fn rep_points(s: usize) -> Vec<(f64, f64)> {
 }
 
 impl Facet {
-    /// Builds the caster with `theta_bins` heading bins over 2π.
+    /// Builds the caster with at least `theta_bins` heading bins over 2π (more, up to
+    /// [`FINE_BINS`], where its table budget holds them; see the module doc).
     pub fn new(
         grid: &OccupancyGrid,
         config: RayCastConfig,
@@ -287,9 +296,12 @@ impl Facet {
             })
             .collect();
 
-        let edges: Vec<(f64, f64)> = (0..theta_bins)
+        // Finer wedges than asked for where the budget holds them at this block side
+        // (never a larger block for them): fewer rays meet an edge.
+        let bins = theta_bins.max((budget_bytes / (2 * rep_of_row.len().max(1))).min(FINE_BINS));
+        let edges: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
-                let (sin, cos) = (k as f64 * TAU / theta_bins as f64).sin_cos();
+                let (sin, cos) = (k as f64 * TAU / bins as f64).sin_cos();
                 (cos, sin)
             })
             .collect();
@@ -300,19 +312,19 @@ impl Facet {
         for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
             bits[i / 64] |= 1 << (i % 64);
         }
-        let slope_per_cell = SLOPE_TOL * TAU / theta_bins as f64;
-        let mids: Vec<(f64, f64)> = (0..theta_bins)
+        let slope_per_cell = SLOPE_TOL * TAU / bins as f64;
+        let mids: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
-                let (sin, cos) = ((k as f64 + 0.5) * TAU / theta_bins as f64).sin_cos();
+                let (sin, cos) = ((k as f64 + 0.5) * TAU / bins as f64).sin_cos();
                 (cos, sin)
             })
             .collect();
         let block_index: Vec<usize> = (0..tabled_block.len())
             .filter(|&i| tabled_block[i])
             .collect();
-        let mut table = vec![NONE; block_index.len() * theta_bins];
+        let mut table = vec![NONE; block_index.len() * bins];
         table
-            .par_chunks_mut(theta_bins)
+            .par_chunks_mut(bins)
             .zip(block_index.par_iter().zip(rep_of_row.par_iter()))
             .for_each(|(out, (&i, &rep))| {
                 if rep == NO_REP {
@@ -323,26 +335,26 @@ impl Facet {
                     ((i % blocks_wide) * s) as f64 + dx,
                     ((i / blocks_wide) * s) as f64 + dy,
                 );
-                let state = exact.pose_state(ox, oy, ox as usize, oy as usize);
-                for (k, o) in out.iter_mut().enumerate() {
-                    let (cos, sin) = edges[k];
-                    let ray = Ray {
+                // The bin edges from the block's point, by the exact march's lanes.
+                let rays: Vec<Ray> = (0..bins)
+                    .map(|k| Ray {
                         ox,
                         oy,
-                        dx: cos,
-                        dy: sin,
-                        angle: k as f64 * TAU / theta_bins as f64,
-                    };
-                    let r = exact.cast_cells(&state, &ray);
-                    *o = if r < max_cells {
+                        dx: edges[k].0,
+                        dy: edges[k].1,
+                        angle: k as f64 * TAU / bins as f64,
+                    })
+                    .collect();
+                exact.cast_rays(&rays, |k, r| {
+                    out[k] = if r < max_cells {
                         ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
                         NONE
                     };
-                }
+                });
                 let d_max = (dx.max(s as f64 - dx)).hypot(dy.max(s as f64 - dy));
-                for k in 0..theta_bins {
-                    let k1 = (k + 1) % theta_bins;
+                for k in 0..bins {
+                    let k1 = (k + 1) % bins;
                     let (c0, c1) = (out[k] >> 1, out[k1] >> 1);
                     if c0 == RANGE_NONE || c1 == RANGE_NONE {
                         continue;
@@ -369,9 +381,9 @@ impl Facet {
             reps,
             shift,
             blocks_wide,
-            bins: theta_bins,
-            bins_per_rad: theta_bins as f64 / TAU,
-            bin_rad: TAU / theta_bins as f64,
+            bins,
+            bins_per_rad: bins as f64 / TAU,
+            bin_rad: TAU / bins as f64,
             unit_cells,
             slope_per_cell,
         })
@@ -469,8 +481,17 @@ impl Fan {
 struct Deferred {
     /// Facet hits to confirm, with the intersection (cells).
     confirm: Vec<(Ray, u32, f64)>,
-    /// Rays for MarchExact's lanes.
-    exact: Vec<(Ray, u32)>,
+    /// Rays for MarchExact's lanes, and where each one's range goes.
+    exact: Vec<Ray>,
+    exact_at: Vec<u32>,
+}
+
+impl Deferred {
+    /// A ray to cast exactly, its range to go to `at`.
+    fn cast(&mut self, ray: Ray, at: u32) {
+        self.exact.push(ray);
+        self.exact_at.push(at);
+    }
 }
 
 impl Facet {
@@ -497,6 +518,7 @@ impl Facet {
             .for_each_init(Deferred::default, |deferred, (out, poses)| {
                 deferred.confirm.clear();
                 deferred.exact.clear();
+                deferred.exact_at.clear();
                 for (n, (pose, row)) in poses.iter().zip(out.chunks_exact_mut(k)).enumerate() {
                     let Some((rays, col, r)) = self.frame.pose_rays(pose) else {
                         row.fill(max);
@@ -524,13 +546,19 @@ impl Facet {
                         self.table_pass::<false>(&fan, &rays, origin, row, base, deferred);
                     }
                 }
-                for &(ray, at, t) in &deferred.confirm {
+                // (Taken out and put back, keeping its allocation, while the exact list grows.)
+                let confirm = std::mem::take(&mut deferred.confirm);
+                for &(ray, at, t) in &confirm {
                     match self.confirm(&ray, t) {
                         Some(t) => out[at as usize] = self.frame.metres_of(t) as f32,
-                        None => deferred.exact.push((ray, at)),
+                        None => deferred.cast(ray, at),
                     }
                 }
-                self.exact.cast_rays(&deferred.exact, out);
+                deferred.confirm = confirm;
+                let at = &deferred.exact_at;
+                self.exact.cast_rays(&deferred.exact, |i, range| {
+                    out[at[i] as usize] = self.frame.metres_of(range) as f32;
+                });
             });
     }
 
@@ -592,7 +620,7 @@ impl Facet {
                 match self.answer(code[i], t[i], &ray) {
                     Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
                     Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
-                    Answer::Exact => deferred.exact.push((ray, at)),
+                    Answer::Exact => deferred.cast(ray, at),
                 }
             }
         }

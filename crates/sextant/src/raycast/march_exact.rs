@@ -55,11 +55,12 @@ impl MarchExact {
 }
 
 impl MarchExact {
-    /// Casts rays of any origins, writing ray i's range (metres) to `out[rays[i].1]`,
-    /// several at a time as a batch's beams are.
+    /// Casts rays of any origins, several at a time as a batch's beams are:
+    /// `done(i, range)` with ray i's range (cells; ∞ when it meets nothing before its
+    /// end).
     #[inline]
-    pub(crate) fn cast_rays(&self, rays: &[(Ray, u32)], out: &mut [f32]) {
-        march_edt_rays(&self.cells, &self.frame, rays, MIN_JUMP, out);
+    pub(crate) fn cast_rays(&self, rays: &[Ray], done: impl FnMut(usize, f64)) {
+        march_edt_rays(&self.cells, &self.frame, rays, MIN_JUMP, done);
     }
 }
 
