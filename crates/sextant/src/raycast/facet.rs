@@ -480,15 +480,15 @@ impl Fan {
 #[derive(Debug, Default)]
 struct Deferred {
     /// Facet hits to confirm, with the intersection (cells).
-    confirm: Vec<(Ray, u32, f64)>,
+    confirm: Vec<(Ray, usize, f64)>,
     /// Rays for MarchExact's lanes, and where each one's range goes.
     exact: Vec<Ray>,
-    exact_at: Vec<u32>,
+    exact_at: Vec<usize>,
 }
 
 impl Deferred {
     /// A ray to cast exactly, its range to go to `at`.
-    fn cast(&mut self, ray: Ray, at: u32) {
+    fn cast(&mut self, ray: Ray, at: usize) {
         self.exact.push(ray);
         self.exact_at.push(at);
     }
@@ -539,7 +539,7 @@ impl Facet {
                         FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
                     };
                     let origin = (row_start, cx, cy);
-                    let base = (n * k) as u32;
+                    let base = n * k;
                     if self.bin_rad <= SERIES_MAX_RAD {
                         self.table_pass::<true>(&fan, &rays, origin, row, base, deferred);
                     } else {
@@ -550,14 +550,14 @@ impl Facet {
                 let confirm = std::mem::take(&mut deferred.confirm);
                 for &(ray, at, t) in &confirm {
                     match self.confirm(&ray, t) {
-                        Some(t) => out[at as usize] = self.frame.metres_of(t) as f32,
+                        Some(t) => out[at] = self.frame.metres_of(t) as f32,
                         None => deferred.cast(ray, at),
                     }
                 }
                 deferred.confirm = confirm;
                 let at = &deferred.exact_at;
                 self.exact.cast_rays(&deferred.exact, |i, range| {
-                    out[at[i] as usize] = self.frame.metres_of(range) as f32;
+                    out[at[i]] = self.frame.metres_of(range) as f32;
                 });
             });
     }
@@ -575,7 +575,7 @@ impl Facet {
         rays: &PoseRays,
         origin: (usize, f64, f64),
         row: &mut [f32],
-        base: u32,
+        base: usize,
         deferred: &mut Deferred,
     ) {
         let (row_start, cx, cy) = origin;
@@ -616,7 +616,7 @@ impl Facet {
                     continue;
                 }
                 let ray = rays.ray_with(dx[i], dy[i], th[i]);
-                let at = base + (j0 + i) as u32;
+                let at = base + j0 + i;
                 match self.answer(code[i], t[i], &ray) {
                     Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
                     Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),

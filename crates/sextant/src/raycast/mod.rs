@@ -29,12 +29,14 @@
 //!
 //! # The fast exact backend: designs measured
 //! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
-//! (MIT basement, tight cloud of 4000 × 61). None reaches it yet. On the 2-core sandbox
-//! (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc comparison is
-//! (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds): [`MarchExact`]
-//! 14.5 M, [`ConeStep`] 11.8 M, [`Facet`] 31.4 M (approximate, p95 0.12 / p99 0.25
-//! cells), on a host slower that day than when the same MarchExact gave 17.4 M and the
-//! Facet before the changes below 30.9 M. Designs tried:
+//! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. On the 2-core
+//! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
+//! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
+//! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
+//! 47.5 / 45.4 / 42.7; p95 0.12 / p99 0.25 cells, 51.7 MiB, build 1.81 s); alone on a
+//! calmer host the bench gave Facet 48.7–53.2 M. Before the three changes landed last
+//! (below) Facet gave 31.4 M in that script, and 30.1–38.3 M beside them in paired bench
+//! runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
 //!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
 //!   per-ray instruction count, not memory.
@@ -117,6 +119,33 @@
 //!   (the global spread 10.3 against 15.3 M), 13 MiB more. Instruction counts mislead
 //!   here: callgrind runs the default build, in which MarchExact's lanes are far slower
 //!   than natively (the same corner variant: 26.4 against about 18 M there).
+//! - Landed last (each the bench's tight cloud, medians of paired native runs, the same
+//!   answers unless said): a batch in three passes per chunk of 16 poses (table reads,
+//!   then confirmations, then the chunk's exact casts together through MarchExact's
+//!   lanes, where a pose's few left lanes idle: 35.5 against 30.3 M); the table pass
+//!   over a pose's beams as arrays, branch-free, so that it vectorises (38.7 against
+//!   35.3 M, equal up to float rounding); and bins raised from the 112 asked for to as
+//!   many as the table budget holds at the same block side, at most 160 (159 on the
+//!   basement, 51.7 MiB: 53.2 against 38.3 M in one bench run, errors unchanged), with a
+//!   block's bin edges cast through the lanes so that the build stays under 2 s.
+//!   Ablation after them (a pass replaced by nothing, at 112 bins): the table pass alone
+//!   about 9 ns per ray, the confirmations 3.7 ns, the exact casts 8.4 ns (about 112 ns
+//!   for each of the 7.5 % of rays they take). Tried then, not kept:
+//!   - Starting the deferred casts at the cloud's shared free distance (`CloudHint`):
+//!     no gain (the tight cloud is a metre wide).
+//!   - The refining traversal with a fixed count of branch-free crossings: slower (32
+//!     against 37 M).
+//!   - An exact free start per edge wedge (the tube bound of `tube_free_cells` over the
+//!     block and wedge, 70.6 of the 91.7 cells to the nearer hit on average): +4 % on
+//!     the tight cloud, none on the global spread, for 17 MB and 0.25 s of build.
+//!   - Confirming the facet of a wedge with a jump by the two grid reads (a wall seen at
+//!     a steep slant): it settles 2.2 % of the rays, but the cheap ones (their exact
+//!     casts end at a near wall), so no measurable gain (42.6 against 42.2 M); wrong by
+//!     more than 2 cells for 0.03–0.06 % of rays.
+//!   - Casting an edge ray exactly only to 3.5–16 cells past the nearer hit, then
+//!     reading the table from there: the table settles only half of them from there
+//!     (the ray is at an edge again), and the rest pay twice (35 against 41 M).
+//!   - A 56 MiB table (183 bins): no gain (49.5 against 49.2 M), build 1.92 s.
 
 pub mod bresenham;
 pub mod cddt;
