@@ -33,8 +33,9 @@
 //! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
-//! 47.5 / 45.4 / 42.7; p95 0.12 / p99 0.25 cells, 51.7 MiB, build 1.81 s); alone on a
-//! calmer host the bench gave Facet 48.7–53.2 M. Before the three changes landed last
+//! 47.5 / 45.4 / 42.7; p95 0.12 / p99 0.25 cells, 51.7 MiB, build 1.81 s; two more runs
+//! of the script that day, more loaded, 41.1 and 41.8 M); alone on a calmer host the
+//! bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before the three changes landed last
 //! (below) Facet gave 31.4 M in that script, and 30.1–38.3 M beside them in paired bench
 //! runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
