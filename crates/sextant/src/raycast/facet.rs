@@ -520,10 +520,11 @@ impl Facet {
                 deferred.exact.clear();
                 deferred.exact_at.clear();
                 for (n, (pose, row)) in poses.iter().zip(out.chunks_exact_mut(k)).enumerate() {
-                    let Some((rays, col, r)) = self.frame.pose_rays(pose) else {
+                    let Some((ox, oy, col, r, th)) = self.frame.pose_origin(pose) else {
                         row.fill(max);
                         continue;
                     };
+                    let rays = PoseRays::new(ox, oy, th);
                     let (row_start, cx, cy) = match self.pose_state(rays.ox, rays.oy, col, r) {
                         FacetOrigin::Wall => {
                             for (o, b) in row.iter_mut().zip(&fan.beams) {

@@ -121,6 +121,13 @@ pub(crate) struct PoseRays {
 }
 
 impl PoseRays {
+    /// The pose at grid-frame origin `(ox, oy)` (cells) and heading `th` ∈ (−π, π].
+    #[inline]
+    pub fn new(ox: f64, oy: f64, th: f64) -> Self {
+        let (sp, cp) = th.sin_cos();
+        Self { ox, oy, th, sp, cp }
+    }
+
     /// The ray of a beam, or `None` for a beam that is not finite.
     #[inline]
     pub fn ray(&self, b: &Beam) -> Option<Ray> {
@@ -326,17 +333,16 @@ impl GridFrame {
         Some(h.start_cells.iter().sum::<f64>() / h.start_cells.len() as f64)
     }
 
-    /// A map-frame pose in the grid frame, with its origin cell; `None` when the origin is
-    /// outside the grid or not finite, or the heading not finite (every beam: max range).
+    /// A map-frame pose in the grid frame: its origin (cells), origin cell and heading in
+    /// (−π, π]; `None` when the origin is outside the grid or not finite, or the heading
+    /// not finite (every beam: max range).
     #[inline]
-    pub(crate) fn pose_rays(&self, pose: &Pose2) -> Option<(PoseRays, usize, usize)> {
+    pub(crate) fn pose_origin(&self, pose: &Pose2) -> Option<(f64, f64, usize, usize, f64)> {
         if !pose.theta.is_finite() {
             return None;
         }
         let (ox, oy, col, row) = self.origin_cells(pose.x, pose.y)?;
-        let th = wrap_angle(pose.theta - self.grid_theta);
-        let (sp, cp) = th.sin_cos();
-        Some((PoseRays { ox, oy, th, sp, cp }, col, row))
+        Some((ox, oy, col, row, wrap_angle(pose.theta - self.grid_theta)))
     }
 
     /// One pose's beams (`fan`: their angles when all are finite, for
@@ -353,14 +359,15 @@ impl GridFrame {
         start: Option<&[f64]>,
     ) {
         let max = self.max_range_m as f32;
-        let Some((rays, col, r)) = self.pose_rays(pose) else {
+        let Some((ox, oy, col, r, th)) = self.pose_origin(pose) else {
             row.fill(max);
             return;
         };
-        let state = kernel.pose_state(rays.ox, rays.oy, col, r);
-        if fan.is_some_and(|angles| kernel.cast_pose_m(&state, rays.th, angles, row)) {
+        let state = kernel.pose_state(ox, oy, col, r);
+        if fan.is_some_and(|angles| kernel.cast_pose_m(&state, th, angles, row)) {
             return;
         }
+        let rays = PoseRays::new(ox, oy, th);
         if kernel.cast_pose_rays(&state, &rays, beams, start, row) {
             return;
         }

@@ -52,9 +52,7 @@ impl MarchExact {
             cells: PaddedCells::new(&b.blocks, g.width(), g.height(), true),
         })
     }
-}
 
-impl MarchExact {
     /// Casts rays of any origins, several at a time as a batch's beams are:
     /// `done(i, range)` with ray i's range (cells; ∞ when it meets nothing before its
     /// end).
