@@ -110,7 +110,7 @@
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
-use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray};
+use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
 use super::lut::{MARGIN_M, RankBits, dilate};
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
@@ -487,6 +487,12 @@ struct Deferred {
 }
 
 impl Deferred {
+    fn clear(&mut self) {
+        self.confirm.clear();
+        self.exact.clear();
+        self.exact_at.clear();
+    }
+
     /// A ray to cast exactly, its range to go to `at`.
     fn cast(&mut self, ray: Ray, at: usize) {
         self.exact.push(ray);
@@ -502,23 +508,16 @@ impl Facet {
     /// where one pose's few exact casts left them idle. Every range depends on its own
     /// pose and beam only, so the result is the same in any chunking and on any thread.
     fn cast_chunks(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
-        let k = beam_angles_rad.len();
-        assert_eq!(
-            out.len(),
-            laser_poses.len() * k,
-            "out must hold poses × beams"
-        );
-        if k == 0 {
+        let Some(beams) = batch_beams(laser_poses, beam_angles_rad, out) else {
             return;
-        }
-        let fan = Fan::new(beam_angles_rad.iter().map(|&a| Beam::new(a)).collect());
+        };
+        let k = beams.len();
+        let fan = Fan::new(beams);
         let max = self.frame.max_range_m as f32;
         out.par_chunks_mut(BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(BATCH_CHUNK))
             .for_each_init(Deferred::default, |deferred, (out, poses)| {
-                deferred.confirm.clear();
-                deferred.exact.clear();
-                deferred.exact_at.clear();
+                deferred.clear();
                 for (n, (pose, row)) in poses.iter().zip(out.chunks_exact_mut(k)).enumerate() {
                     let Some((ox, oy, col, r, th)) = self.frame.pose_origin(pose) else {
                         row.fill(max);
@@ -954,6 +953,42 @@ mod tests {
         assert!(!facet_trusted(&straight, &frame, h0, h0, u, 1.5));
     }
 
+    /// Facet on the generated floor plan (5 m max range, 112 bins asked for) and the plan.
+    fn floor_plan_facet() -> (OccupancyGrid, Facet) {
+        let grid = super::super::testing::floor_plan(Pose2::IDENTITY, 3);
+        let config = RayCastConfig {
+            max_range_m: 5.0,
+            unknown_blocks: false,
+        };
+        let f = Facet::new(&grid, config, 112).unwrap();
+        (grid, f)
+    }
+
+    /// Origins at `offset` (cells) inside every `step`-th enclosed free cell of `grid`
+    /// whose block is tabled: `(ox, oy, row start, cx, cy)`.
+    fn tabled_origins(
+        grid: &OccupancyGrid,
+        f: &Facet,
+        step: usize,
+        offset: (f64, f64),
+    ) -> Vec<(f64, f64, usize, f64, f64)> {
+        let width = grid.geometry().width();
+        grid.enclosed_free_mask()
+            .iter()
+            .enumerate()
+            .filter(|&(_, &m)| m)
+            .step_by(step)
+            .filter_map(|(i, _)| {
+                let (col, row) = (i % width, i / width);
+                let (ox, oy) = (col as f64 + offset.0, row as f64 + offset.1);
+                match f.pose_state(ox, oy, col, row) {
+                    FacetOrigin::Row(start, cx, cy) => Some((ox, oy, start, cx, cy)),
+                    _ => None,
+                }
+            })
+            .collect()
+    }
+
     /// The trusted bit is set where the table's facets lie on straight walls, and it
     /// changes an answer by less than a cell: the same query with the bit cleared (grid
     /// reads, then the short exact traversal) finds the wall entry within a cell of the
@@ -961,32 +996,15 @@ mod tests {
     /// without the bit.)
     #[test]
     fn trusted_facets_exist_and_move_answers_by_less_than_a_cell() {
-        let grid = super::super::testing::floor_plan(Pose2::IDENTITY, 3);
-        let config = RayCastConfig {
-            max_range_m: 5.0,
-            unknown_blocks: false,
-        };
-        let f = Facet::new(&grid, config, 112).unwrap();
+        let (grid, f) = floor_plan_facet();
         let trusted = f.table.iter().filter(|&&c| c != NONE && c & 1 == 1).count();
         let hits = f.table.iter().filter(|&&c| c >> 1 != RANGE_NONE).count();
         assert!(
             trusted * 4 > hits,
             "{trusted} of {hits} facets trusted: the check accepts almost nothing"
         );
-        let width = grid.geometry().width();
         let (mut checked, mut worst) = (0, 0.0f64);
-        for (i, _) in grid
-            .enclosed_free_mask()
-            .iter()
-            .enumerate()
-            .filter(|&(_, &m)| m)
-            .step_by(7)
-        {
-            let (col, row) = (i % width, i / width);
-            let (ox, oy) = (col as f64 + 0.3, row as f64 + 0.6);
-            let FacetOrigin::Row(start, cx, cy) = f.pose_state(ox, oy, col, row) else {
-                continue;
-            };
+        for (ox, oy, start, cx, cy) in tabled_origins(&grid, &f, 7, (0.3, 0.6)) {
             for k in 0..f.bins {
                 let k1 = (k + 1) % f.bins;
                 let angle = (k as f64 + 0.4) * TAU / f.bins as f64;
@@ -1025,26 +1043,10 @@ mod tests {
     /// within 10⁻⁹ cells) on every wedge of sampled blocks.
     #[test]
     fn series_turns_match_sin_cos() {
-        let grid = super::super::testing::floor_plan(Pose2::IDENTITY, 3);
-        let config = RayCastConfig {
-            max_range_m: 5.0,
-            unknown_blocks: false,
-        };
-        let f = Facet::new(&grid, config, 112).unwrap();
+        let (grid, f) = floor_plan_facet();
         assert!(f.bin_rad <= SERIES_MAX_RAD);
-        let width = grid.geometry().width();
         let mut facets = 0;
-        for (i, _) in grid
-            .enclosed_free_mask()
-            .iter()
-            .enumerate()
-            .filter(|&(_, &m)| m)
-            .step_by(11)
-        {
-            let (ox, oy) = ((i % width) as f64 + 0.7, (i / width) as f64 + 0.2);
-            let FacetOrigin::Row(start, cx, cy) = f.pose_state(ox, oy, i % width, i / width) else {
-                continue;
-            };
+        for (ox, oy, start, cx, cy) in tabled_origins(&grid, &f, 11, (0.7, 0.2)) {
             for k in 0..f.bins {
                 let (c0, c1) = (f.table[start + k], f.table[start + (k + 1) % f.bins]);
                 for frac in [0.0, 0.3, 0.97] {

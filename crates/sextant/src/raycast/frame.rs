@@ -290,16 +290,10 @@ impl GridFrame {
         beam_angles_rad: &[f64],
         out: &mut [f32],
     ) {
-        let k = beam_angles_rad.len();
-        assert_eq!(
-            out.len(),
-            laser_poses.len() * k,
-            "out must hold poses × beams"
-        );
-        if k == 0 {
+        let Some(beams) = batch_beams(laser_poses, beam_angles_rad, out) else {
             return;
-        }
-        let beams: Vec<Beam> = beam_angles_rad.iter().map(|&a| Beam::new(a)).collect();
+        };
+        let k = beams.len();
         let fan: Option<Vec<f64>> = beams
             .iter()
             .all(|b| b.finite)
@@ -533,6 +527,24 @@ impl Beam {
             finite,
         }
     }
+}
+
+/// A batch's beams; `None` when there are none (nothing to write).
+///
+/// # Panics
+/// If `out.len() != laser_poses.len() * beam_angles_rad.len()`, as
+/// [`super::RayCast::cast_batch`] documents.
+pub(crate) fn batch_beams(
+    laser_poses: &[Pose2],
+    beam_angles_rad: &[f64],
+    out: &[f32],
+) -> Option<Vec<Beam>> {
+    assert_eq!(
+        out.len(),
+        laser_poses.len() * beam_angles_rad.len(),
+        "out must hold poses × beams"
+    );
+    (!beam_angles_rad.is_empty()).then(|| beam_angles_rad.iter().map(|&a| Beam::new(a)).collect())
 }
 
 /// An angle in (−2π, 2π] wrapped to `[0, 2π)`.
