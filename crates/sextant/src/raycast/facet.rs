@@ -102,8 +102,11 @@
 //!   112, where the bench's tight cloud ran at 0.72× the rays per second, 38.3 against
 //!   53.2 M, the same run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
 //! - Build: an EDT, then one exact cast per tabled block and bin edge (a block's edges
-//!   through MarchExact's lanes) and the trust check of its facet, in parallel (1.4–1.6 s
-//!   on the basement on two threads at 159 bins; the trust check is about half).
+//!   through MarchExact's lanes) and the trust check of its facet, in parallel (about
+//!   1.3–1.5 s on the basement on two threads at 159 bins on a calm host). The trust
+//!   check was about half of that until its reads stopped testing the grid's edges (the
+//!   stretch's ends inside the grid vouch for every read) and took the ends first: 1.67
+//!   against 1.85 s, medians of 5 paired runs on a loaded host, the same table.
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
@@ -839,13 +842,37 @@ fn facet_trusted(
         return false;
     }
     let steps = ((len + 2.0 * ext) / TRUST_STEP_CELLS).ceil() as usize;
-    (0..=steps).all(|j| {
-        let l = -ext + j as f64 * TRUST_STEP_CELLS;
-        let (sx, sy) = (h0.0 + l * ex, h0.1 + l * ey);
-        let before = blocking_bit(bits, frame, sx - TRUST_CELLS * u.0, sy - TRUST_CELLS * u.1);
-        let after = blocking_bit(bits, frame, sx + TRUST_CELLS * u.0, sy + TRUST_CELLS * u.1);
-        before == Some(false) && after == Some(true)
-    })
+    // Sample j is the line's point at −ext + j·TRUST_STEP_CELLS along it, read
+    // TRUST_CELLS before and after it along u.
+    let (sx, sy) = (h0.0 - ext * ex, h0.1 - ext * ey);
+    let (stx, sty) = (TRUST_STEP_CELLS * ex, TRUST_STEP_CELLS * ey);
+    let (ox, oy) = (TRUST_CELLS * u.0, TRUST_CELLS * u.1);
+    let sample = |j: usize| (sx + j as f64 * stx, sy + j as f64 * sty);
+    // The reads lie on two segments, so when the ends of both are inside the grid (by a
+    // margin against rounding) every read is, and none needs testing against the grid's
+    // edges; a stretch that leaves the grid is not trusted (a read outside it is neither
+    // free nor blocking).
+    const MARGIN: f64 = 1e-6;
+    let inside = |x: f64, y: f64| {
+        x >= MARGIN && y >= MARGIN && x < frame.w_f - MARGIN && y < frame.h_f - MARGIN
+    };
+    let ends_inside = [sample(0), sample(steps)]
+        .iter()
+        .all(|&(x, y)| inside(x - ox, y - oy) && inside(x + ox, y + oy));
+    if !ends_inside {
+        return false;
+    }
+    let w = frame.width;
+    let blocks = |x: f64, y: f64| {
+        let i = y as usize * w + x as usize;
+        bits.get(i / 64).is_some_and(|b| b >> (i % 64) & 1 == 1)
+    };
+    let straight = |j: usize| {
+        let (x, y) = sample(j);
+        !blocks(x - ox, y - oy) && blocks(x + ox, y + oy)
+    };
+    // The ends first: where the wall ends or turns within the stretch, it fails soonest.
+    straight(0) && straight(steps) && (1..steps).all(straight)
 }
 
 impl RayCast for Facet {
