@@ -34,10 +34,11 @@
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
 //! 47.5 / 45.4 / 42.7; p95 0.12 / p99 0.25 cells, 51.7 MiB, build 1.81 s; two more runs
-//! of the script that day, more loaded, 41.1 and 41.8 M); alone on a calmer host the
-//! bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before the three changes landed last
-//! (below) Facet gave 31.4 M in that script, and 30.1–38.3 M beside them in paired bench
-//! runs. Designs tried:
+//! of the script that day, more loaded, 41.1 and 41.8 M; a later run, peer PCDDT at
+//! 18.9 M, gave 41.8 M, rounds 39.7 / 44.3 / 41.8, build 1.76 s); alone on a calmer host
+//! the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before
+//! the three changes landed last (below) Facet gave 31.4 M in that script, and 30.1–38.3
+//! M beside them in paired bench runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
 //!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
 //!   per-ray instruction count, not memory.
@@ -147,6 +148,27 @@
 //!     reading the table from there: the table settles only half of them from there
 //!     (the ray is at an edge again), and the rest pay twice (35 against 41 M).
 //!   - A 56 MiB table (183 bins): no gain (49.5 against 49.2 M), build 1.92 s.
+//! - Where the time goes at 159 bins (variants switched inside one process, alternating
+//!   with the landed code 30 times, 3 batches each: the same binary against itself gives
+//!   1.002): the table pass about 8 ns per ray (pose set-up 1, rays, bins and table reads
+//!   3.7, intersection 1.7, sorting the answers 1.5), the confirmations 4.7 ns, the exact
+//!   casts 9.4 ns, about 150 ns for each of the 6.3 % of rays they take. Of those, a jump
+//!   between the edge rays sends 3.5 % (the tight cloud runs 1.15× faster with them
+//!   answered for free) and one edge ray at max range 2.0 % (1.11×; for two thirds of
+//!   them the other edge ray's wall simply crosses the max-range circle). Tried then,
+//!   none kept:
+//!   - Taking an edge ray's near surface from the neighbouring wedge beyond the nearer
+//!     edge ray, its end by four grid reads, and its far surface from the wedge beyond
+//!     the farther: only 1.5 of the 5.5 % settle (for 60 % the neighbour is an edge too),
+//!     0.99× tight, 1.01× global, and the global spread's p99 0.25 → 1.27 cells.
+//!   - The answers sorted without branches (three index lists): 0.96–0.99×. The two
+//!     entries of a wedge made adjacent (each row repeats edge 0 at its end) and read
+//!     without bounds checks: 1.005×. Four lanes for the exact casts against 8, 6 and 2:
+//!     0.997, 1.007 and 0.945×. A trusted facet within a cell instead of half: 1.6 % of
+//!     the rays skip their confirmation, no measurable gain. The refining traversal from
+//!     one cell before the intersection (6 crossings): 1.4 % more exact casts.
+//!   - The poses taken in the order of their blocks: 1.03× tight, 1.06–1.08× global,
+//!     before the cost of sorting them in the batch.
 
 pub mod bresenham;
 pub mod cddt;
