@@ -81,7 +81,7 @@
 //! Approximate, with a bounded, measured error. The facet answers and the short
 //! traversals assume the ray free up to where they look; the table vouches for that from
 //! the two edge rays of the wedge the ray lies in, so a feature thinner than the wedge
-//! (r·Δ wide: 0.2 m at 5 m with the basement's 159 bins) that pokes into it without
+//! (r·Δ wide: 0.2 m at 5 m with the basement's 160 bins) that pokes into it without
 //! touching either edge ray can be missed. A trusted facet's answer is within about half a
 //! cell of the wall entry. On the basement (random free-space queries): p95 0.12 cells,
 //! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
@@ -92,21 +92,23 @@
 //!
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
-//!   [`super::lut::MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
+//!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
 //!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
 //!   the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
 //!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
-//!   for 112 on the basement, 2-cell blocks and 159 bins (51.7 MiB in all; 37.5 MiB at
-//!   112, where the bench's tight cloud ran at 0.72× the rays per second, 38.3 against
-//!   53.2 M, the same run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
+//!   for 112 on the basement, 2-cell blocks and 160 bins, 39.4 MiB in all (with the 2 m
+//!   margin of the other tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the
+//!   bench's tight cloud ran at 0.72× the rays per second, 38.3 against 53.2 M, the same
+//!   run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
 //! - Build: an EDT, then one exact cast per tabled block and bin edge (a block's edges
-//!   through MarchExact's lanes) and the trust check of its facet, in parallel (about
-//!   1.3–1.5 s on the basement on two threads at 159 bins on a calm host). The trust
-//!   check was about half of that until its reads stopped testing the grid's edges (the
+//!   through MarchExact's lanes) and the trust check of its facet, in parallel, on two
+//!   threads. On the basement: 1.64–1.68 s in the bench on a loaded host. The trust check
+//!   was about half of the build until its reads stopped testing the grid's edges (the
 //!   stretch's ends inside the grid vouch for every read) and took the ends first: 1.67
-//!   against 1.85 s, medians of 5 paired runs on a loaded host, the same table.
+//!   against 1.85 s, medians of 5 paired runs on a loaded host, the same answers. The
+//!   1 m margin ([`TABLE_MARGIN_M`]) took a fifth off again.
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
@@ -114,12 +116,20 @@
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
 use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
-use super::lut::{MARGIN_M, RankBits, dilate};
+use super::lut::{RankBits, dilate};
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::{CellState, OccupancyGrid};
 use rayon::prelude::*;
 use std::f64::consts::TAU;
+
+/// How far outside the enclosed free space the table reaches (Chebyshev distance),
+/// metres: two standard deviations of the peer's tight particle cloud (0.5 m). Origins
+/// beyond it are cast exactly, which is slower, not less accurate. On the basement the
+/// table then holds 117 k blocks instead of the 158 k of [`super::lut::MARGIN_M`] (2 m),
+/// for no measurable change on the bench's clouds (1.005× tight, 0.99× global, the same
+/// process alternating the two) and a build about a fifth shorter (1.65 against 2.06 s).
+pub const TABLE_MARGIN_M: f64 = 1.0;
 
 /// The most bytes the range table may take; the block side grows to fit.
 pub const TABLE_BUDGET_BYTES: usize = 48 << 20;
@@ -250,7 +260,7 @@ impl Facet {
         if !free.iter().any(|&f| f) {
             free = grid.cells().iter().map(|&c| c == CellState::Free).collect();
         }
-        let margin = (MARGIN_M / g.resolution_m()).round() as usize;
+        let margin = (TABLE_MARGIN_M / g.resolution_m()).round() as usize;
         let near = dilate(&free, w, h, margin);
         let wanted = |i: usize| near[i] && !b.blocks[i];
         let tabled_cells = (0..w * h).filter(|&i| wanted(i)).count();
