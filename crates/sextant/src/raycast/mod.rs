@@ -34,9 +34,10 @@
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
 //! 47.5 / 45.4 / 42.7; p95 0.12 / p99 0.25 cells, 51.7 MiB, build 1.81 s; two more runs
-//! of the script that day, more loaded, 41.1 and 41.8 M; a later run, peer PCDDT at
-//! 18.9 M, gave 41.8 M, rounds 39.7 / 44.3 / 41.8, build 1.76 s); alone on a calmer host
-//! the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before
+//! of the script that day, more loaded, 41.1 and 41.8 M; later runs, peer PCDDT at 18.9
+//! and 19.4 M, gave 41.8 M, rounds 39.7 / 44.3 / 41.8, build 1.76 s, and with the 1 m
+//! table margin 43.0 M, rounds 43.2 / 39.4 / 43.0, build 1.63 s, 39.4 MiB); alone on a
+//! calmer host the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before
 //! the three changes landed last (below) Facet gave 31.4 M in that script, and 30.1–38.3
 //! M beside them in paired bench runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
