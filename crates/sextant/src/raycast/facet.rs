@@ -83,7 +83,7 @@
 //! the two edge rays of the wedge the ray lies in, so a feature thinner than the wedge
 //! (r·Δ wide: 0.2 m at 5 m with the basement's 160 bins) that pokes into it without
 //! touching either edge ray can be missed. A trusted facet's answer is within about half a
-//! cell of the wall entry. On the basement (random free-space queries): p95 0.12 cells,
+//! cell of the wall entry. On the basement (random free-space queries): p95 0.11 cells,
 //! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
 //! and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
 //! CARMEN logs) break the assumption: on ACES p99 is 2.8 cells (4.6 while the rays at an

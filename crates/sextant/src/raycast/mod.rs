@@ -37,9 +37,9 @@
 //! of the script that day, more loaded, 41.1 and 41.8 M; later runs, peer PCDDT at 18.9
 //! and 19.4 M, gave 41.8 M, rounds 39.7 / 44.3 / 41.8, build 1.76 s, and with the 1 m
 //! table margin 43.0 M, rounds 43.2 / 39.4 / 43.0, build 1.63 s, 39.4 MiB); alone on a
-//! calmer host the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is calm. Before
-//! the three changes landed last (below) Facet gave 31.4 M in that script, and 30.1–38.3
-//! M beside them in paired bench runs. Designs tried:
+//! calmer host the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is
+//! calm. Before the three changes landed last (below) Facet gave 31.4 M in that script,
+//! and 30.1–38.3 M beside them in paired bench runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
 //!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
 //!   per-ray instruction count, not memory.
@@ -164,12 +164,15 @@
 //!     0.99× tight, 1.01× global, and the global spread's p99 0.25 → 1.27 cells.
 //!   - The answers sorted without branches (three index lists): 0.96–0.99×. The two
 //!     entries of a wedge made adjacent (each row repeats edge 0 at its end) and read
-//!     without bounds checks: 1.005×. Four lanes for the exact casts against 8, 6 and 2:
-//!     0.997, 1.007 and 0.945×. A trusted facet within a cell instead of half: 1.6 % of
-//!     the rays skip their confirmation, no measurable gain. The refining traversal from
-//!     one cell before the intersection (6 crossings): 1.4 % more exact casts.
+//!     without bounds checks: 1.005×. Eight, six and two lanes for the exact casts
+//!     instead of four: 0.997, 1.007 and 0.945×. A trusted facet within a cell instead of
+//!     half: 1.6 % of the rays skip their confirmation, no measurable gain. The refining
+//!     traversal from one cell before the intersection (6 crossings): 1.4 % more exact
+//!     casts.
 //!   - The poses taken in the order of their blocks: 1.03× tight, 1.06–1.08× global,
 //!     before the cost of sorting them in the batch.
+//!   - 200 bins, which the 1 m table margin leaves room for (48.3 MiB): 1.03× tight,
+//!     1.00× global, build 2.3 s.
 
 pub mod bresenham;
 pub mod cddt;
