@@ -1045,13 +1045,7 @@ mod tests {
             for k in 0..f.bins {
                 let k1 = (k + 1) % f.bins;
                 let angle = (k as f64 + 0.4) * TAU / f.bins as f64;
-                let ray = Ray {
-                    ox,
-                    oy,
-                    dx: angle.cos(),
-                    dy: angle.sin(),
-                    angle,
-                };
+                let ray = Ray::along(ox, oy, angle);
                 let (c0, c1) = (f.table[start + k], f.table[start + k1]);
                 if c0 == NONE || c0 & 1 == 0 {
                     continue;
@@ -1089,13 +1083,7 @@ mod tests {
                 for frac in [0.0, 0.3, 0.97] {
                     let delta = frac * f.bin_rad;
                     let angle = k as f64 * f.bin_rad + delta;
-                    let ray = Ray {
-                        ox,
-                        oy,
-                        dx: angle.cos(),
-                        dy: angle.sin(),
-                        angle,
-                    };
+                    let ray = Ray::along(ox, oy, angle);
                     let (a, ta) = f.wedge_code::<true>(c0, c1, delta, &ray, cx, cy);
                     let (b, tb) = f.wedge_code::<false>(c0, c1, delta, &ray, cx, cy);
                     assert_eq!(a, b, "block row {start}, bin {k}, δ {delta}");

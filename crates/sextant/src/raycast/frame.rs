@@ -46,6 +46,20 @@ pub(crate) struct Ray {
     pub angle: f64,
 }
 
+#[cfg(test)]
+impl Ray {
+    /// The ray from `(ox, oy)` (cells) along the grid-frame heading `angle` (tests).
+    pub(crate) fn along(ox: f64, oy: f64, angle: f64) -> Self {
+        Self {
+            ox,
+            oy,
+            dx: angle.cos(),
+            dy: angle.sin(),
+            angle,
+        }
+    }
+}
+
 /// What a backend computes in the grid frame.
 pub(crate) trait Kernel: Sync {
     /// State shared by all beams of one pose (for example the origin cell's table row).
@@ -604,13 +618,7 @@ mod tests {
     fn exit_distance() {
         let g = GridGeometry::new(10, 5, 1.0, Pose2::IDENTITY).unwrap();
         let f = GridFrame::new(&g, 100.0);
-        let ray = |ox, oy, a: f64| Ray {
-            ox,
-            oy,
-            dx: a.cos(),
-            dy: a.sin(),
-            angle: a,
-        };
+        let ray = Ray::along;
         assert_abs_diff_eq!(f.exit_cells(&ray(2.0, 2.0, 0.0)), 8.0, epsilon = 1e-12);
         assert_abs_diff_eq!(f.exit_cells(&ray(2.0, 2.0, PI)), 2.0, epsilon = 1e-12);
         assert_abs_diff_eq!(f.exit_cells(&ray(2.0, 2.0, PI / 2.0)), 3.0, epsilon = 1e-12);
