@@ -339,7 +339,7 @@ impl Facet {
         table
             .par_chunks_mut(bins)
             .zip(block_index.par_iter().zip(rep_of_row.par_iter()))
-            .for_each(|(out, (&i, &rep))| {
+            .for_each_init(Vec::new, |rays, (out, (&i, &rep))| {
                 if rep == NO_REP {
                     return;
                 }
@@ -348,17 +348,17 @@ impl Facet {
                     ((i % blocks_wide) * s) as f64 + dx,
                     ((i / blocks_wide) * s) as f64 + dy,
                 );
-                // The bin edges from the block's point, by the exact march's lanes.
-                let rays: Vec<Ray> = (0..bins)
-                    .map(|k| Ray {
-                        ox,
-                        oy,
-                        dx: edges[k].0,
-                        dy: edges[k].1,
-                        angle: k as f64 * TAU / bins as f64,
-                    })
-                    .collect();
-                exact.cast_rays(&rays, |k, r| {
+                // The bin edges from the block's point, by the exact march's lanes (in a
+                // buffer each worker keeps from block to block).
+                rays.clear();
+                rays.extend((0..bins).map(|k| Ray {
+                    ox,
+                    oy,
+                    dx: edges[k].0,
+                    dy: edges[k].1,
+                    angle: k as f64 * TAU / bins as f64,
+                }));
+                exact.cast_rays(rays, |k, r| {
                     out[k] = if r < max_cells {
                         ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
