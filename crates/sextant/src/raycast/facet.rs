@@ -30,8 +30,11 @@
 //! facet cuts by at most half a cell diagonal.
 //!
 //! # When the facet is trusted, and what happens otherwise
-//! 1. Both edge rays at max range: free space, max range, once the grid confirms that the
-//!    ray's end point is not in a wall.
+//! 1. Both edge rays at max range or beyond: free space, max range, once the grid
+//!    confirms that the ray's end point is not in a wall. The same for a facet (step 2)
+//!    that the ray crosses beyond max range: the table's ranges reach beyond max range
+//!    by as far as a facet can climb across one bin ([`reach_cells`]), so that a wall
+//!    which crosses the max-range circle inside a wedge is a facet, not an edge.
 //! 2. Both hit, and their ranges differ by at most `SLOPE_TOL · min(r) · Δ + ABS_TOL_CELLS`
 //!    (a straight wall seen at up to about 76° from its normal changes range that slowly
 //!    across one bin; a corner, a doorway or an object edge between the edge rays changes
@@ -42,8 +45,8 @@
 //!    blocking a quarter cell after. Maps from SLAM have ragged walls, so often it does
 //!    not confirm; then an exact traversal from two cells before t, for at most ten
 //!    crossings, finds the entry (or the ray is cast exactly).
-//! 3. One edge ray at max range, or a jump: an edge lies between the edge rays; the ray
-//!    meets the near surface or passes it, which only an exact cast tells.
+//! 3. One edge ray beyond the table's reach, or a jump: an edge lies between the edge
+//!    rays; the ray meets the near surface or passes it, which only an exact cast tells.
 //! 4. Everything else (a ray parallel to its facet, a traversal that found nothing in its
 //!    stretch, an origin block whose cells all block, an origin outside the tabled
 //!    space): an exact cast by [`super::MarchExact`].
@@ -153,9 +156,9 @@ const REFINE_CELLS: f64 = 2.0;
 /// Crossings of the short traversal.
 const REFINE_STEPS: u32 = 10;
 
-/// Code of "no wall within max range". A table entry is `range << 1 | trusted`: the range
-/// in `unit_cells`, and whether the build found the facet to entry k + 1 a straight
-/// boundary (see [`facet_trusted`]).
+/// Code of "no wall within the table's reach" ([`reach_cells`]). A table entry is
+/// `range << 1 | trusted`: the range in `unit_cells`, and whether the build found the
+/// facet to entry k + 1 a straight boundary (see [`facet_trusted`]).
 const NONE: u16 = u16::MAX;
 
 /// The range part of [`NONE`].
@@ -202,7 +205,7 @@ pub struct Facet {
     bits: Vec<u64>,
     rows: RankBits,
     /// `table[row * bins + k]`: range from the block's point along edge k, in
-    /// `unit_cells`; [`NONE`] beyond max range.
+    /// `unit_cells`; [`NONE`] beyond the reach ([`reach_cells`]).
     table: Vec<u16>,
     /// Per tabled block: its representative point, as an index into [`Self::reps`].
     rep_of_row: Vec<u8>,
@@ -320,12 +323,13 @@ impl Facet {
             .collect();
         let frame = GridFrame::new(&g, config.max_range_m);
         let max_cells = frame.max_range_cells;
-        let unit_cells = max_cells / f64::from(RANGE_NONE - 1);
+        let slope_per_cell = SLOPE_TOL * TAU / bins as f64;
+        let reach_cells = reach_cells(max_cells, slope_per_cell);
+        let unit_cells = reach_cells / f64::from(RANGE_NONE - 1);
         let mut bits = vec![0u64; (w * h).div_ceil(64)];
         for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
             bits[i / 64] |= 1 << (i % 64);
         }
-        let slope_per_cell = SLOPE_TOL * TAU / bins as f64;
         let mids: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
                 let (sin, cos) = ((k as f64 + 0.5) * TAU / bins as f64).sin_cos();
@@ -348,8 +352,8 @@ impl Facet {
                     ((i % blocks_wide) * s) as f64 + dx,
                     ((i / blocks_wide) * s) as f64 + dy,
                 );
-                // The bin edges from the block's point, by the exact march's lanes (in a
-                // buffer each worker keeps from block to block).
+                // The bin edges from the block's point out to the table's reach, by the
+                // exact march's lanes (in a buffer each worker keeps from block to block).
                 rays.clear();
                 rays.extend((0..bins).map(|k| Ray {
                     ox,
@@ -358,8 +362,8 @@ impl Facet {
                     dy: edges[k].1,
                     angle: k as f64 * TAU / bins as f64,
                 }));
-                exact.cast_rays(rays, |k, r| {
-                    out[k] = if r < max_cells {
+                exact.cast_rays_to(rays, reach_cells, |k, r| {
+                    out[k] = if r < reach_cells {
                         ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
                         NONE
@@ -740,6 +744,7 @@ impl Facet {
         );
         let (lo, hi) = (r0.min(r1), r0.max(r1));
         let (none0, none1) = (n0 == RANGE_NONE, n1 == RANGE_NONE);
+        let max_cells = self.frame.max_range_cells;
         let turn = |a: f64| {
             if SERIES {
                 small_cos_sin(a)
@@ -766,11 +771,18 @@ impl Facet {
             & (t >= lo - slack)
             & (t <= hi + slack)
             & (t >= 0.0);
-        // The trusted bit: the build found this facet a straight boundary.
-        let code = if none0 & none1 {
+        // The trusted bit: the build found this facet a straight boundary. A facet crossed
+        // beyond max range leaves the ray free to it, as two edge rays beyond it do.
+        let code = if (r0 >= max_cells) & (r1 >= max_cells) {
             FREE
         } else if facet {
-            if c0 & 1 == 1 { RANGE } else { CONFIRM }
+            if t >= max_cells {
+                FREE
+            } else if c0 & 1 == 1 {
+                RANGE
+            } else {
+                CONFIRM
+            }
         } else {
             EXACT
         };
@@ -793,6 +805,13 @@ impl Facet {
         // Not confirmed (a staircase wall, a slanted view): traverse exactly around t.
         self.refine(ray, t)
     }
+}
+
+/// How far the table's ranges reach (cells): beyond max range by as much as a facet that
+/// passes [`jump`] can climb across one bin from an edge ray below max range, so that a
+/// wall which crosses the max-range circle inside a wedge is still read as a facet.
+fn reach_cells(max_cells: f64, slope_per_cell: f64) -> f64 {
+    max_cells * (1.0 + slope_per_cell) + ABS_TOL_CELLS + 1.0
 }
 
 /// Whether the ranges `lo` ≤ `hi` (cells) of a wedge's two edge rays differ by more than
@@ -1068,6 +1087,55 @@ mod tests {
         }
         assert!(checked > 1000, "only {checked} trusted answers checked");
         assert!(worst < 1.0, "trust moved an answer by {worst} cells");
+    }
+
+    /// A straight wall that crosses the max-range circle inside a wedge (one edge ray
+    /// hits it short of max range, the other beyond) is read as a facet, not cast
+    /// exactly, and the answers are the exact reference's within half a cell: max range
+    /// where the wall lies beyond it, the wall where not.
+    #[test]
+    fn a_wall_across_the_max_range_circle_is_a_facet() {
+        let g = GridGeometry::new(300, 200, 0.05, Pose2::IDENTITY).unwrap();
+        let grid = OccupancyGrid::from_fn(g, |c| {
+            if (150..153).contains(&c.col) {
+                CellState::Occupied
+            } else {
+                CellState::Free
+            }
+        });
+        let config = RayCastConfig {
+            max_range_m: 5.0,
+            unknown_blocks: false,
+        };
+        let f = Facet::new(&grid, config, 112).unwrap();
+        let exact = super::super::ExactCaster::new(&grid, config).unwrap();
+        // The wall's face is 99.5 cells ahead, max range 100 cells: the circle crosses
+        // the face at ±acos(0.995) ≈ ±0.1 rad.
+        let (ox, oy) = (50.5, 100.5);
+        let FacetOrigin::Row(start, cx, cy) = f.pose_state(ox, oy, 50, 100) else {
+            panic!("the origin's block is not tabled");
+        };
+        let max_cells = f.frame.max_range_cells;
+        let (mut crossing, mut worst) = (0, 0.0f64);
+        for i in 0..400 {
+            let heading = -0.2 + 0.4 * i as f64 / 400.0;
+            let ray = Ray::along(ox, oy, heading.rem_euclid(TAU));
+            let k = f.bin_of(ray.angle);
+            let (c0, c1) = (f.table[start + k], f.table[start + (k + 1) % f.bins]);
+            let short = |c: u16| f64::from(c >> 1) * f.unit_cells < max_cells;
+            if short(c0) != short(c1) {
+                crossing += 1;
+                assert_ne!(
+                    f.table_range(start, cx, cy, &ray),
+                    Answer::Exact,
+                    "{heading}"
+                );
+            }
+            let p = Point2::new(ox * 0.05, oy * 0.05);
+            worst = worst.max((f.cast(p, heading) - exact.cast(p, heading)).abs());
+        }
+        assert!(crossing > 20, "only {crossing} rays in a crossing wedge");
+        assert!(worst <= 0.5 * 0.05, "{worst} m off the reference");
     }
 
     /// The bin-edge turns by series give the answers of `sin_cos` (same code, ranges

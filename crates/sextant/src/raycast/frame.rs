@@ -224,6 +224,15 @@ impl GridFrame {
         }
     }
 
+    /// The same grid with another max range, cells.
+    pub fn with_max_range_cells(self, max_range_cells: f64) -> Self {
+        Self {
+            max_range_m: max_range_cells * self.resolution_m,
+            max_range_cells,
+            ..self
+        }
+    }
+
     /// A map-frame point in cells, with its cell, or `None` when it is outside the grid or
     /// not finite.
     #[inline]

@@ -60,6 +60,18 @@ impl MarchExact {
     pub(crate) fn cast_rays(&self, rays: &[Ray], done: impl FnMut(usize, f64)) {
         march_edt_rays(&self.cells, &self.frame, rays, MIN_JUMP, done);
     }
+
+    /// [`MarchExact::cast_rays`] out to another max range (cells).
+    #[inline]
+    pub(crate) fn cast_rays_to(
+        &self,
+        rays: &[Ray],
+        max_range_cells: f64,
+        done: impl FnMut(usize, f64),
+    ) {
+        let frame = self.frame.with_max_range_cells(max_range_cells);
+        march_edt_rays(&self.cells, &frame, rays, MIN_JUMP, done);
+    }
 }
 
 #[cfg(test)]
