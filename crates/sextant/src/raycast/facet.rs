@@ -33,7 +33,7 @@
 //! 1. Both edge rays at max range or beyond: free space, max range, once the grid
 //!    confirms that the ray's end point is not in a wall. The same for a facet (step 2)
 //!    that the ray crosses beyond max range: the table's ranges reach beyond max range
-//!    by as far as a facet can climb across one bin ([`reach_cells`]), so that a wall
+//!    by as far as a facet can climb across one bin (`reach_cells`), so that a wall
 //!    which crosses the max-range circle inside a wedge is a facet, not an edge.
 //! 2. Both hit, and their ranges differ by at most `SLOPE_TOL · min(r) · Δ + ABS_TOL_CELLS`
 //!    (a straight wall seen at up to about 76° from its normal changes range that slowly
@@ -63,7 +63,9 @@
 //! intersection without branches, the bin-edge directions turned from the ray's own
 //! rather than read from a table), which the compiler turns into vector code: 1.10×
 //! again (38.7 against 35.3 M; global 17.3 against 16.6 M), the same answers up to
-//! float rounding.
+//! float rounding. The intersection is computed in f32, twice the vector lanes of f64
+//! (AVX-512 here): 1.024× on the tight cloud, 1.004× on the global spread (in-process
+//! A/B, 30 alternations), the same error percentiles.
 //!
 //! **Trusted facets.** For each bin edge k of a block the build checks the facet from
 //! h_k to h_{k+1} against the grid: a ray of the wedge from anywhere in the block meets
@@ -111,7 +113,8 @@
 //!   was about half of the build until its reads stopped testing the grid's edges (the
 //!   stretch's ends inside the grid vouch for every read) and took the ends first: 1.67
 //!   against 1.85 s, medians of 5 paired runs on a loaded host, the same answers. The
-//!   1 m margin ([`TABLE_MARGIN_M`]) took a fifth off again.
+//!   1 m margin ([`TABLE_MARGIN_M`]) took a fifth off again; the edge casts out to the
+//!   table's reach (`reach_cells`, 1.16× max range) put about 3 % back.
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
@@ -376,10 +379,13 @@ impl Facet {
                     if c0 == RANGE_NONE || c1 == RANGE_NONE {
                         continue;
                     }
-                    let (r0, r1) = (f64::from(c0) * unit_cells, f64::from(c1) * unit_cells);
-                    if jump(r0.min(r1), r0.max(r1), slope_per_cell) {
+                    // The jump test as the query computes it (f32), so that the two agree.
+                    let unit = unit_cells as f32;
+                    let (q0, q1) = (f32::from(c0) * unit, f32::from(c1) * unit);
+                    if jump(q0.min(q1), q0.max(q1), slope_per_cell as f32) {
                         continue;
                     }
+                    let (r0, r1) = (f64::from(c0) * unit_cells, f64::from(c1) * unit_cells);
                     let h0 = (ox + r0 * edges[k].0, oy + r0 * edges[k].1);
                     let h1 = (ox + r1 * edges[k1].0, oy + r1 * edges[k1].1);
                     if facet_trusted(&bits, &frame, h0, h1, mids[k], d_max) {
@@ -604,28 +610,29 @@ impl Facet {
             return;
         };
         let max = self.frame.max_range_m as f32;
+        let rel = ((cx - rays.ox) as f32, (cy - rays.oy) as f32);
         for (j0, row) in (0..).step_by(FAN).zip(row.chunks_mut(FAN)) {
             let n = row.len();
             let (cos, sin) = (&fan.cos[j0..j0 + n], &fan.sin[j0..j0 + n]);
             let angle = &fan.angle[j0..j0 + n];
             // Structure of arrays, so that the loops below become vector code.
             let (mut dx, mut dy, mut th) = ([0.0f64; FAN], [0.0f64; FAN], [0.0f64; FAN]);
-            let mut k0 = [0usize; FAN];
+            let (mut k0, mut delta) = ([0usize; FAN], [0.0f32; FAN]);
             for i in 0..n {
                 let ray = rays.ray_of(cos[i], sin[i], angle[i]);
                 (dx[i], dy[i], th[i]) = (ray.dx, ray.dy, ray.angle);
                 k0[i] = self.bin_of(ray.angle);
+                delta[i] = (ray.angle - k0[i] as f64 * self.bin_rad) as f32;
             }
             let (mut c0, mut c1) = ([0u16; FAN], [0u16; FAN]);
             for i in 0..n {
                 let k1 = if k0[i] + 1 == bins { 0 } else { k0[i] + 1 };
                 (c0[i], c1[i]) = (entries[k0[i]], entries[k1]);
             }
-            let (mut code, mut t) = ([EXACT; FAN], [0.0f64; FAN]);
+            let (mut code, mut t) = ([EXACT; FAN], [0.0f32; FAN]);
             for i in 0..n {
-                let ray = rays.ray_with(dx[i], dy[i], th[i]);
-                let delta = th[i] - k0[i] as f64 * self.bin_rad;
-                (code[i], t[i]) = self.wedge_code::<SERIES>(c0[i], c1[i], delta, &ray, cx, cy);
+                let dir = (dx[i] as f32, dy[i] as f32);
+                (code[i], t[i]) = self.wedge_code::<SERIES>(c0[i], c1[i], delta[i], dir, rel);
             }
             for (i, o) in row.iter_mut().enumerate() {
                 if !fan.beams[j0 + i].finite {
@@ -634,7 +641,7 @@ impl Facet {
                 }
                 let ray = rays.ray_with(dx[i], dy[i], th[i]);
                 let at = base + j0 + i;
-                match self.answer(code[i], t[i], &ray) {
+                match self.answer(code[i], f64::from(t[i]), &ray) {
                     Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
                     Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
                     Answer::Exact => deferred.cast(ray, at),
@@ -653,13 +660,30 @@ impl Facet {
         else {
             return Answer::Exact;
         };
-        let delta = ray.angle - k0 as f64 * self.bin_rad;
         let (code, t) = if self.bin_rad <= SERIES_MAX_RAD {
-            self.wedge_code::<true>(c0, c1, delta, ray, cx, cy)
+            self.wedge_of::<true>(c0, c1, k0, ray, cx, cy)
         } else {
-            self.wedge_code::<false>(c0, c1, delta, ray, cx, cy)
+            self.wedge_of::<false>(c0, c1, k0, ray, cx, cy)
         };
         self.answer(code, t, ray)
+    }
+
+    /// [`Facet::wedge_code`] of a ray in edge `k0`'s wedge, from the point `(cx, cy)`.
+    #[inline(always)]
+    fn wedge_of<const SERIES: bool>(
+        &self,
+        c0: u16,
+        c1: u16,
+        k0: usize,
+        ray: &Ray,
+        cx: f64,
+        cy: f64,
+    ) -> (u8, f64) {
+        let delta = (ray.angle - k0 as f64 * self.bin_rad) as f32;
+        let dir = (ray.dx as f32, ray.dy as f32);
+        let rel = ((cx - ray.ox) as f32, (cy - ray.oy) as f32);
+        let (code, t) = self.wedge_code::<SERIES>(c0, c1, delta, dir, rel);
+        (code, f64::from(t))
     }
 
     /// The bin edge at or below a heading in `[0, 2π)`.
@@ -718,34 +742,35 @@ impl Facet {
     }
 
     /// What the wedge with table entries `c0` (at bin edge k0) and `c1` (edge k0 + 1) says
-    /// about a ray `delta` radians past edge k0, from a block whose representative point
-    /// is `(cx, cy)`: one of [`EXACT`], [`RANGE`], [`CONFIRM`] and [`FREE`], and for the
-    /// two in between the facet intersection (cells). Free of branches, so that a loop
-    /// over a pose's beams becomes vector code.
+    /// about a ray along `dir` = e(θ), `delta` radians past edge k0, from a block whose
+    /// representative point lies at `rel` from the ray's origin (cells): one of [`EXACT`],
+    /// [`RANGE`], [`CONFIRM`] and [`FREE`], and for the two in between the facet
+    /// intersection (cells). Free of branches, so that a loop over a pose's beams becomes
+    /// vector code.
     ///
     /// The edge directions e(φ_k0) and e(φ_k0+1) are the ray's own turned by −δ and
     /// Δ − δ, so that no table of directions is read; with `SERIES` (bins up to
     /// [`SERIES_MAX_RAD`] wide) the turns' cosines and sines come from [`small_cos_sin`].
+    /// In f32, for twice the vector lanes of f64: the point is taken relative to the
+    /// origin, so that the grid's size adds no rounding, and the intersection is within
+    /// 4·10⁻⁵ cells of the f64 geometry's on the tests' 1.4 M facet answers.
     #[inline(always)]
     fn wedge_code<const SERIES: bool>(
         &self,
         c0: u16,
         c1: u16,
-        delta: f64,
-        ray: &Ray,
-        cx: f64,
-        cy: f64,
-    ) -> (u8, f64) {
-        let slack = 1.5 + (1usize << self.shift) as f64;
+        delta: f32,
+        dir: (f32, f32),
+        rel: (f32, f32),
+    ) -> (u8, f32) {
+        let slack = 1.5 + (1usize << self.shift) as f32;
+        let unit = self.unit_cells as f32;
         let (n0, n1) = (c0 >> 1, c1 >> 1);
-        let (r0, r1) = (
-            f64::from(n0) * self.unit_cells,
-            f64::from(n1) * self.unit_cells,
-        );
+        let (r0, r1) = (f32::from(n0) * unit, f32::from(n1) * unit);
         let (lo, hi) = (r0.min(r1), r0.max(r1));
         let (none0, none1) = (n0 == RANGE_NONE, n1 == RANGE_NONE);
-        let max_cells = self.frame.max_range_cells;
-        let turn = |a: f64| {
+        let max_cells = self.frame.max_range_cells as f32;
+        let turn = |a: f32| {
             if SERIES {
                 small_cos_sin(a)
             } else {
@@ -753,21 +778,23 @@ impl Facet {
                 (cos, sin)
             }
         };
+        let (dx, dy) = dir;
         let (cos0, sin0) = turn(delta);
-        let (cos1, sin1) = turn(self.bin_rad - delta);
-        let (e0x, e0y) = (ray.dx * cos0 + ray.dy * sin0, ray.dy * cos0 - ray.dx * sin0);
-        let (e1x, e1y) = (ray.dx * cos1 - ray.dy * sin1, ray.dy * cos1 + ray.dx * sin1);
-        let (h0x, h0y) = (cx + r0 * e0x, cy + r0 * e0y);
-        let (fx, fy) = (cx + r1 * e1x - h0x, cy + r1 * e1y - h0y);
-        let den = ray.dx * fy - ray.dy * fx;
-        let t = ((h0x - ray.ox) * fy - (h0y - ray.oy) * fx) / den;
+        let (cos1, sin1) = turn(self.bin_rad as f32 - delta);
+        let (e0x, e0y) = (dx * cos0 + dy * sin0, dy * cos0 - dx * sin0);
+        let (e1x, e1y) = (dx * cos1 - dy * sin1, dy * cos1 + dx * sin1);
+        // Wall points relative to the ray's origin.
+        let (h0x, h0y) = (rel.0 + r0 * e0x, rel.1 + r0 * e0y);
+        let (fx, fy) = (rel.0 + r1 * e1x - h0x, rel.1 + r1 * e1y - h0y);
+        let den = dx * fy - dy * fx;
+        let t = (h0x * fy - h0y * fx) / den;
         // A facet: both edge rays hit, without an edge between them (the ray meets the
         // near surface or passes it, which only an exact cast tells), the ray not
         // parallel to the facet (nor the facet degenerate), and t near the two ranges.
         let facet = !none0
             & !none1
-            & !jump(lo, hi, self.slope_per_cell)
-            & (den.abs() > 1e-9 * (fx.abs() + fy.abs()).max(1e-9))
+            & !jump(lo, hi, self.slope_per_cell as f32)
+            & (den.abs() > 1e-6 * (fx.abs() + fy.abs()).max(1e-6))
             & (t >= lo - slack)
             & (t <= hi + slack)
             & (t >= 0.0);
@@ -818,17 +845,17 @@ fn reach_cells(max_cells: f64, slope_per_cell: f64) -> f64 {
 /// a straight wall allows across one bin: the build and the query must agree on it, since
 /// the trusted bit is only set on wedges the query reads as a facet.
 #[inline(always)]
-fn jump(lo: f64, hi: f64, slope_per_cell: f64) -> bool {
-    hi - lo > lo * slope_per_cell + ABS_TOL_CELLS
+fn jump(lo: f32, hi: f32, slope_per_cell: f32) -> bool {
+    hi - lo > lo * slope_per_cell + ABS_TOL_CELLS as f32
 }
 
-/// cos δ and sin δ by their Taylor series to δ⁶ and δ⁷: the truncation is below δ⁸/8!,
-/// 2.5·10⁻¹³ at δ = 0.1 ([`SERIES_MAX_RAD`]) and 4·10⁻¹⁵ at 0.06 (112 bins).
+/// cos δ and sin δ by their Taylor series to δ⁴ and δ⁵: the truncation is below δ⁶/6!,
+/// 1.4·10⁻⁹ at δ = 0.1 ([`SERIES_MAX_RAD`]), far below f32's rounding (6·10⁻⁸).
 #[inline(always)]
-fn small_cos_sin(d: f64) -> (f64, f64) {
+fn small_cos_sin(d: f32) -> (f32, f32) {
     let d2 = d * d;
-    let cos = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
-    let sin = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+    let cos = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0));
+    let sin = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)));
     (cos, sin)
 }
 
@@ -1069,13 +1096,12 @@ mod tests {
                 if c0 == NONE || c0 & 1 == 0 {
                     continue;
                 }
-                let delta = angle - k as f64 * f.bin_rad;
-                let (RANGE, t) = f.wedge_code::<true>(c0, c1, delta, &ray, cx, cy) else {
+                let (RANGE, t) = f.wedge_of::<true>(c0, c1, k, &ray, cx, cy) else {
                     continue;
                 };
                 // Without the bit, the same intersection goes to the grid.
                 assert_eq!(
-                    f.wedge_code::<true>(c0 & !1, c1, delta, &ray, cx, cy),
+                    f.wedge_of::<true>(c0 & !1, c1, k, &ray, cx, cy),
                     (CONFIRM, t)
                 );
                 let Some(read) = f.confirm(&ray, t) else {
@@ -1138,30 +1164,43 @@ mod tests {
         assert!(worst <= 0.5 * 0.05, "{worst} m off the reference");
     }
 
-    /// The bin-edge turns by series give the answers of `sin_cos` (same code, ranges
-    /// within 10⁻⁹ cells) on every wedge of sampled blocks.
+    /// The wedge code (f32) against the facet geometry in f64: the series turns and
+    /// `sin_cos` give the same code, and their intersections lie within 10⁻³ cells of
+    /// the f64 intersection with the line through the table's two wall points, on every
+    /// wedge of sampled blocks.
     #[test]
-    fn series_turns_match_sin_cos() {
+    fn wedge_code_matches_the_facet_geometry() {
         let (grid, f) = floor_plan_facet();
         assert!(f.bin_rad <= SERIES_MAX_RAD);
-        let mut facets = 0;
+        let (mut facets, mut differ, mut worst) = (0, 0, 0.0f64);
         for (ox, oy, start, cx, cy) in tabled_origins(&grid, &f, 11, (0.7, 0.2)) {
             for k in 0..f.bins {
-                let (c0, c1) = (f.table[start + k], f.table[start + (k + 1) % f.bins]);
+                let k1 = (k + 1) % f.bins;
+                let (c0, c1) = (f.table[start + k], f.table[start + k1]);
+                let wall = |c: u16, edge: usize| {
+                    let r = f64::from(c >> 1) * f.unit_cells;
+                    let (sin, cos) = (edge as f64 * f.bin_rad).sin_cos();
+                    (cx + r * cos, cy + r * sin)
+                };
+                let (h0, h1) = (wall(c0, k), wall(c1, k1));
                 for frac in [0.0, 0.3, 0.97] {
-                    let delta = frac * f.bin_rad;
-                    let angle = k as f64 * f.bin_rad + delta;
-                    let ray = Ray::along(ox, oy, angle);
-                    let (a, ta) = f.wedge_code::<true>(c0, c1, delta, &ray, cx, cy);
-                    let (b, tb) = f.wedge_code::<false>(c0, c1, delta, &ray, cx, cy);
-                    assert_eq!(a, b, "block row {start}, bin {k}, δ {delta}");
-                    if a == RANGE || a == CONFIRM {
-                        assert!((ta - tb).abs() < 1e-9, "{ta} against {tb}");
+                    let ray = Ray::along(ox, oy, (k as f64 + frac) * f.bin_rad);
+                    let (a, ta) = f.wedge_of::<true>(c0, c1, k, &ray, cx, cy);
+                    let (b, tb) = f.wedge_of::<false>(c0, c1, k, &ray, cx, cy);
+                    if a != b {
+                        differ += 1;
+                    } else if a == RANGE || a == CONFIRM {
+                        let (fx, fy) = (h1.0 - h0.0, h1.1 - h0.1);
+                        let t = ((h0.0 - ox) * fy - (h0.1 - oy) * fx) / (ray.dx * fy - ray.dy * fx);
+                        worst = worst.max((ta - t).abs()).max((tb - t).abs());
                         facets += 1;
                     }
                 }
             }
         }
         assert!(facets > 1000, "only {facets} facet answers compared");
+        assert!(worst < 1e-3, "an f32 intersection is {worst} cells off");
+        // Codes may differ only where rounding puts t on a bound of its test.
+        assert!(differ * 1000 <= facets, "{differ} codes differ");
     }
 }
