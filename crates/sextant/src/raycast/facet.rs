@@ -30,6 +30,11 @@
 //! facet cuts by at most half a cell diagonal.
 //!
 //! # When the facet is trusted, and what happens otherwise
+//! 0. An origin within about two and a half cells of a blocking cell: the rays that meet
+//!    a blocking cell of the 7 × 7 cells around the origin's within three cells get that
+//!    exact range by slab tests against those cells (`NearCells`); the others go on
+//!    below. The block's point, up to a cell and a half from the origin, does not see
+//!    what lies right beside it.
 //! 1. Both edge rays at max range or beyond: free space, max range, once the grid
 //!    confirms that the ray's end point is not in a wall. The same for a facet (step 2)
 //!    that the ray crosses beyond max range: the table's ranges reach beyond max range
@@ -87,13 +92,16 @@
 //! traversals assume the ray free up to where they look; the table vouches for that from
 //! the two edge rays of the wedge the ray lies in, so a feature thinner than the wedge
 //! (r·Δ wide: 0.2 m at 5 m with the basement's 160 bins) that pokes into it without
-//! touching either edge ray can be missed. A trusted facet's answer is within about half a
+//! touching either edge ray can be missed, and so can a small feature nearer than about
+//! 1.4 / Δ cells (36 at 160 bins) that lies between the origin's ray and the block
+//! point's, except within three cells of an origin near a wall (step 0). A trusted facet's answer is within about half a
 //! cell of the wall entry. On the basement (random free-space queries): p95 0.11 cells,
 //! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
 //! and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
-//! CARMEN logs) break the assumption: on ACES p99 is 2.8 cells (4.6 while the rays at an
-//! edge were traversed from where the near surface could begin instead of cast exactly).
-//! That is why it is not the default.
+//! CARMEN logs) break the assumption: on ACES's map-wide spread p99 is 2.3 cells (3.0
+//! before step 0; 4.6 while the rays at an edge were traversed from where the near
+//! surface could begin instead of cast exactly), on Intel 6.3. That is why it is not the
+//! default.
 //!
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
@@ -418,6 +426,99 @@ impl Facet {
     }
 }
 
+/// The blocking cells of the window of [`NEAR_RADIUS`] cells around an origin's cell, as
+/// their lower-left corners relative to the origin (cells). Every point outside the
+/// window is more than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's
+/// first hit in the window, when it lies within [`NEAR_CELLS`], is its first hit at all.
+///
+/// Why: from an origin next to a wall the block's point, up to a cell and a half away,
+/// can miss what the origin's rays meet first (a speck beside the origin, the end of a
+/// wall), and the table then answers with the range of something behind it. On map-wide
+/// spreads of origins (4000 × 61 rays, the bench's global pattern) this took p99 from
+/// 333 to 1.2 px on nav2's warehouse (SLAM specks in narrow aisles), 1.98 → 1.14 px on
+/// Freiburg 079, 12.4 → 6.3 on Intel and 3.0 → 2.3 on ACES; the basement stays at
+/// 0.25 px. Cost on the basement: 0.97× the rays per second on the tight cloud (8.5 %
+/// of its origins are near a wall), 1.02× on the global spread (in-process A/B).
+#[derive(Debug, Clone, Copy)]
+struct NearCells {
+    x: [f64; NEAR_MAX],
+    y: [f64; NEAR_MAX],
+    n: usize,
+}
+
+/// The window's cells on each side of the origin's: 3 rather than 2 took the warehouse's
+/// p99 from 2.5 to 1.2 px for 1 % of the tight cloud's rays per second.
+const NEAR_RADIUS: usize = 3;
+
+/// The window's cells other than the origin's.
+const NEAR_MAX: usize = (2 * NEAR_RADIUS + 1) * (2 * NEAR_RADIUS + 1) - 1;
+
+/// How far [`NearCells`] answers for, cells.
+const NEAR_CELLS: f64 = NEAR_RADIUS as f64;
+
+impl NearCells {
+    /// Where a ray along `(dx, dy)` from the origin first enters one of the cells (slab
+    /// test, with the components' inverses `(ix, iy)`, finite), ∞ when it enters none.
+    /// Free of branches.
+    #[inline(always)]
+    fn hit(&self, c: usize, ix: f64, iy: f64) -> f64 {
+        let (tx0, tx1) = (self.x[c] * ix, (self.x[c] + 1.0) * ix);
+        let (ty0, ty1) = (self.y[c] * iy, (self.y[c] + 1.0) * iy);
+        let enter = tx0.min(tx1).max(ty0.min(ty1));
+        let exit = tx0.max(tx1).min(ty0.max(ty1));
+        if (enter <= exit) & (exit >= 0.0) {
+            enter.max(0.0)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// [`NearCells::hit`] over all the cells: the first hit of one ray.
+    fn first_hit(&self, dx: f64, dy: f64) -> f64 {
+        let (ix, iy) = (finite_inverse(dx), finite_inverse(dy));
+        (0..self.n).fold(f64::INFINITY, |t, c| t.min(self.hit(c, ix, iy)))
+    }
+
+    /// The first hits of rays along `(dx[i], dy[i])` into `t` (∞ where none), cell by
+    /// cell over the rays, so that the rays' loop becomes vector code.
+    #[inline(always)]
+    fn first_hits(&self, dx: &[f64], dy: &[f64], t: &mut [f64]) {
+        let mut ix = [0.0; FAN];
+        let mut iy = [0.0; FAN];
+        for (i, (&x, &y)) in dx.iter().zip(dy).enumerate().take(FAN) {
+            (ix[i], iy[i]) = (finite_inverse(x), finite_inverse(y));
+        }
+        for c in 0..self.n {
+            for (i, t) in t.iter_mut().enumerate().take(FAN) {
+                *t = t.min(self.hit(c, ix[i], iy[i]));
+            }
+        }
+    }
+}
+
+/// `1 / d` for a direction component, finite: a zero component gives 10³⁰, which the slab
+/// test reads as "never crosses" as it would ∞, without the 0 · ∞ of an edge at 0.
+#[inline(always)]
+fn finite_inverse(d: f64) -> f64 {
+    1.0 / if d.abs() < 1e-30 {
+        1e-30f64.copysign(d)
+    } else {
+        d
+    }
+}
+
+/// A tabled origin, for the table pass.
+#[derive(Debug, Clone, Copy)]
+struct TabledOrigin {
+    /// Where its block's row starts in the table.
+    row_start: usize,
+    /// The block's representative point, cells.
+    cx: f64,
+    cy: f64,
+    /// The blocking cells around it when it is near a wall ([`Facet::near_wall`]).
+    near: Option<NearCells>,
+}
+
 /// What every beam of a pose shares.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum FacetOrigin {
@@ -455,6 +556,14 @@ impl Kernel for Facet {
             FacetOrigin::Exact(cell) => return self.exact.cast_cells(&cell, ray),
             FacetOrigin::Row(start, cx, cy) => (start, cx, cy),
         };
+        let (col, row) = (ray.ox as usize, ray.oy as usize);
+        if self.near_wall(col, row) {
+            let near = self.near_cells(ray.ox, ray.oy, col, row);
+            let t = near.first_hit(ray.dx, ray.dy);
+            if t < NEAR_CELLS {
+                return t;
+            }
+        }
         let settled = match self.table_range(start, cx, cy, ray) {
             Answer::Range(t) => Some(t),
             Answer::Confirm(t) => self.confirm(ray, t),
@@ -561,12 +670,19 @@ impl Facet {
                         }
                         FacetOrigin::Row(row_start, cx, cy) => (row_start, cx, cy),
                     };
-                    let origin = (row_start, cx, cy);
+                    let origin = TabledOrigin {
+                        row_start,
+                        cx,
+                        cy,
+                        near: self
+                            .near_wall(col, r)
+                            .then(|| self.near_cells(rays.ox, rays.oy, col, r)),
+                    };
                     let base = n * k;
                     if self.bin_rad <= SERIES_MAX_RAD {
-                        self.table_pass::<true>(&fan, &rays, origin, row, base, deferred);
+                        self.table_pass::<true>(&fan, &rays, &origin, row, base, deferred);
                     } else {
-                        self.table_pass::<false>(&fan, &rays, origin, row, base, deferred);
+                        self.table_pass::<false>(&fan, &rays, &origin, row, base, deferred);
                     }
                 }
                 // (Taken out and put back, keeping its allocation, while the exact list grows.)
@@ -585,9 +701,8 @@ impl Facet {
             });
     }
 
-    /// The table pass over one pose's beams (`origin`: its block's row start and
-    /// representative point): settled ranges go to `row` (metres), the rest to
-    /// `deferred` with their index `base + j` in the chunk's output. In slices of [`FAN`]
+    /// The table pass over one pose's beams from `origin`: settled ranges go to `row`
+    /// (metres), the rest to `deferred` with their index `base + j` in the chunk's output. In slices of [`FAN`]
     /// beams: the rays and their bins, then the table reads, then [`Facet::wedge_code`]
     /// (vector code), then one pass that sorts the answers. `SERIES`: whether the bins are
     /// narrow enough for [`small_cos_sin`] ([`SERIES_MAX_RAD`]).
@@ -596,12 +711,17 @@ impl Facet {
         &self,
         fan: &Fan,
         rays: &PoseRays,
-        origin: (usize, f64, f64),
+        origin: &TabledOrigin,
         row: &mut [f32],
         base: usize,
         deferred: &mut Deferred,
     ) {
-        let (row_start, cx, cy) = origin;
+        let &TabledOrigin {
+            row_start,
+            cx,
+            cy,
+            ref near,
+        } = origin;
         let bins = self.bins;
         let Some(entries) = self.table.get(row_start..row_start + bins) else {
             // Not a row of the table (cannot happen for a row from `pose_state`).
@@ -629,6 +749,11 @@ impl Facet {
                 let k1 = if k0[i] + 1 == bins { 0 } else { k0[i] + 1 };
                 (c0[i], c1[i]) = (entries[k0[i]], entries[k1]);
             }
+            // Hits next to an origin near a wall, which the table may not see.
+            let mut t_near = [f64::INFINITY; FAN];
+            if let Some(cells) = near {
+                cells.first_hits(&dx[..n], &dy[..n], &mut t_near[..n]);
+            }
             let (mut code, mut t) = ([EXACT; FAN], [0.0f32; FAN]);
             for i in 0..n {
                 let dir = (dx[i] as f32, dy[i] as f32);
@@ -640,6 +765,10 @@ impl Facet {
                     continue;
                 }
                 let ray = rays.ray_with(dx[i], dy[i], th[i]);
+                if near.is_some() && t_near[i] < NEAR_CELLS {
+                    *o = self.frame.metres_of(t_near[i]) as f32;
+                    continue;
+                }
                 let at = base + j0 + i;
                 match self.answer(code[i], f64::from(t[i]), &ray) {
                     Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
@@ -722,6 +851,39 @@ impl Facet {
         let c = &self.cells;
         let d = self.frame.dda(ray, c.stride);
         Some((walk(&c.bytes, c.stride, &d, t0, steps), d.t_end))
+    }
+
+    /// Whether an origin's cell lies within about two and a half cells of a blocking cell
+    /// (its free-distance bound is below one cell), where the block's point may not see
+    /// what the origin's rays meet first ([`NearCells`]).
+    #[inline(always)]
+    fn near_wall(&self, col: usize, row: usize) -> bool {
+        self.exact.bound_cells(col, row) == 0
+    }
+
+    /// The blocking cells around an origin near a wall ([`Facet::near_wall`]).
+    fn near_cells(&self, ox: f64, oy: f64, col: usize, row: usize) -> NearCells {
+        let mut near = NearCells {
+            x: [0.0; NEAR_MAX],
+            y: [0.0; NEAR_MAX],
+            n: 0,
+        };
+        let r = NEAR_RADIUS;
+        for j in row.saturating_sub(r)..(row + r + 1).min(self.frame.height) {
+            for i in col.saturating_sub(r)..(col + r + 1).min(self.frame.width) {
+                let k = j * self.frame.width + i;
+                let blocks = self
+                    .bits
+                    .get(k / 64)
+                    .is_some_and(|b| b >> (k % 64) & 1 == 1);
+                if blocks && near.n < NEAR_MAX {
+                    near.x[near.n] = i as f64 - ox;
+                    near.y[near.n] = j as f64 - oy;
+                    near.n += 1;
+                }
+            }
+        }
+        near
     }
 
     /// An unconfirmed facet hit at `t`: the exact traversal from [`REFINE_CELLS`] before
@@ -1070,6 +1232,42 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    /// Near a wall the block's point can miss what the origin's rays meet first (a speck
+    /// beside the origin, a wall's end): from origins within about two cells of a
+    /// blocking cell, every ray that meets a wall within two cells gets the exact range.
+    #[test]
+    fn origins_near_a_wall_see_what_is_next_to_them() {
+        let (grid, f) = floor_plan_facet();
+        let exact = super::super::ExactCaster::new(
+            &grid,
+            RayCastConfig {
+                max_range_m: 5.0,
+                unknown_blocks: false,
+            },
+        )
+        .unwrap();
+        let res = grid.geometry().resolution_m();
+        let (mut checked, mut worst) = (0, 0.0f64);
+        for offset in [(0.3, 0.6), (0.85, 0.1)] {
+            for (ox, oy, ..) in tabled_origins(&grid, &f, 1, offset) {
+                if f.exact.bound_cells(ox as usize, oy as usize) > 0 {
+                    continue;
+                }
+                let p = Point2::new(ox * res, oy * res);
+                for j in 0..120 {
+                    let heading = j as f64 * TAU / 120.0;
+                    let want = exact.cast(p, heading);
+                    if want < NEAR_CELLS * res {
+                        worst = worst.max((f.cast(p, heading) - want).abs());
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} short rays checked");
+        assert!(worst < 1e-4, "a short ray near a wall is {worst} m off");
     }
 
     /// The trusted bit is set where the table's facets lie on straight walls, and it

@@ -53,6 +53,17 @@ impl MarchExact {
         })
     }
 
+    /// The free-distance bound of cell (col, row), whole cells (0 also outside the grid):
+    /// every blocking cell is at least this far from every point of the cell.
+    #[inline]
+    pub(crate) fn bound_cells(&self, col: usize, row: usize) -> u8 {
+        let c = &self.cells;
+        match c.bytes.get((row + 1) * c.stride + col + 1) {
+            Some(&b) if b != super::cells::BLOCKED => b,
+            _ => 0,
+        }
+    }
+
     /// Casts rays of any origins, several at a time as a batch's beams are:
     /// `done(i, range)` with ray i's range (cells; ∞ when it meets nothing before its
     /// end).
