@@ -1235,8 +1235,8 @@ mod tests {
     }
 
     /// Near a wall the block's point can miss what the origin's rays meet first (a speck
-    /// beside the origin, a wall's end): from origins within about two cells of a
-    /// blocking cell, every ray that meets a wall within two cells gets the exact range.
+    /// beside the origin, a wall's end): from origins within about 2.5 cells of a
+    /// blocking cell, every ray that meets a wall within three cells gets the exact range.
     #[test]
     fn origins_near_a_wall_see_what_is_next_to_them() {
         let (grid, f) = floor_plan_facet();

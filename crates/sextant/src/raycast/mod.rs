@@ -173,6 +173,27 @@
 //!     before the cost of sorting them in the batch.
 //!   - 200 bins, which the 1 m table margin leaves room for (48.3 MiB): 1.03× tight,
 //!     1.00× global, build 2.3 s.
+//! - Landed since (the same in-process A/B): the table's ranges reaching past max range,
+//!   so that a wall crossing the max-range circle inside a wedge is a facet (exact casts
+//!   6.29 → 5.70 % of the tight cloud's rays, 1.02× tight, 1.01× global, build +3 %); the
+//!   wedge code in f32 (1.024× tight, 1.004× global); and origins near a wall checked
+//!   against the blocking cells around them (0.97× tight, 1.02× global, for p99 332 →
+//!   1.2 px on nav2's warehouse and 1.56 → 1.09 on Freiburg 079). The acceptance script
+//!   then gave Facet 42.4 M (rounds 43.5 / 27.6 / 42.4, peer PCDDT 20.1 M) before the
+//!   near-wall check. Tried, none kept:
+//!   - A looser jump test (`SLOPE_TOL` 6, 8, 12 instead of 4): 1.045, 1.06 and 1.09×
+//!     tight with the basement's errors unchanged, but Freiburg 079's map-wide p99 1.99 →
+//!     2.7, 3.1 and 3.4 cells (and ACES 3.0 → 3.6, 4.0, 4.4): the gain is steep wedges'
+//!     rays going to the grid's confirmation instead of an exact cast, and some of those
+//!     confirmations pass at a corner. Accepting the steep wedges only where trusted:
+//!     no gain (0.998×).
+//!   - A second, wider confirmation (±0.75 cells) before the refining traversal: 1.009×
+//!     tight, 1.026× global, but global p95 0.11 → 0.45 and p99 0.25 → 0.75 cells.
+//!   - MarchExact's `MIN_JUMP` 1, 3 or 4 for the deferred casts: 0.994–0.999×.
+//!   - For origins near a wall: every ray cast exactly (0.80× tight; p99 on the
+//!     warehouse 0.03 px), a traversal of 6 crossings from the origin (0.93×; 0.22 px),
+//!     the same only for origins beside a blocking cell (0.96×; 0.25 px), and a 5 × 5
+//!     window instead of 7 × 7 (0.98×; 2.5 px).
 
 pub mod bresenham;
 pub mod cddt;
