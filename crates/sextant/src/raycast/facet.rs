@@ -127,7 +127,7 @@
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
 
-use super::cells::{PaddedCells, Walk, walk};
+use super::cells::{PaddedCells, Walk, boundary_walls, walk};
 use super::exact::Blocking;
 use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
 use super::lut::{RankBits, dilate};
@@ -214,6 +214,9 @@ pub struct Facet {
     cells: PaddedCells,
     /// The blocking cells as bits (row-major), for the confirmation reads.
     bits: Vec<u64>,
+    /// The boundary walls (blocking cells with a free 4-neighbour) as bits, row-major:
+    /// a ray from free space enters one of them first ([`NearCells`]).
+    walls: Vec<u64>,
     rows: RankBits,
     /// `table[row * bins + k]`: range from the block's point along edge k, in
     /// `unit_cells`; [`NONE`] beyond the reach ([`reach_cells`]).
@@ -341,6 +344,11 @@ impl Facet {
         for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
             bits[i / 64] |= 1 << (i % 64);
         }
+        let mut walls = vec![0u64; (w * h).div_ceil(64)];
+        for (col, row) in boundary_walls(&b.blocks, w, h) {
+            let i = row * w + col;
+            walls[i / 64] |= 1 << (i % 64);
+        }
         let mids: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
                 let (sin, cos) = ((k as f64 + 0.5) * TAU / bins as f64).sin_cos();
@@ -406,6 +414,7 @@ impl Facet {
             exact,
             cells,
             bits,
+            walls,
             rows,
             table,
             rep_of_row,
@@ -426,8 +435,9 @@ impl Facet {
     }
 }
 
-/// The blocking cells of the window of [`NEAR_RADIUS`] cells around an origin's cell, as
-/// their lower-left corners relative to the origin (cells). Every point outside the
+/// The boundary walls (blocking cells with a free 4-neighbour, which a ray from free
+/// space enters before any other blocking cell) of the window of [`NEAR_RADIUS`] cells
+/// around an origin's cell, as their lower-left corners relative to the origin (cells). Every point outside the
 /// window is more than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's
 /// first hit in the window, when it lies within [`NEAR_CELLS`], is its first hit at all.
 ///
@@ -869,18 +879,16 @@ impl Facet {
             n: 0,
         };
         let r = NEAR_RADIUS;
+        let (c0, c1) = (col.saturating_sub(r), (col + r + 1).min(self.frame.width));
         for j in row.saturating_sub(r)..(row + r + 1).min(self.frame.height) {
-            for i in col.saturating_sub(r)..(col + r + 1).min(self.frame.width) {
-                let k = j * self.frame.width + i;
-                let blocks = self
-                    .bits
-                    .get(k / 64)
-                    .is_some_and(|b| b >> (k % 64) & 1 == 1);
-                if blocks && near.n < NEAR_MAX {
-                    near.x[near.n] = i as f64 - ox;
-                    near.y[near.n] = j as f64 - oy;
-                    near.n += 1;
-                }
+            // The window's part of row j: 2r + 1 bits, from one or two words.
+            let mut set = bit_range(&self.walls, j * self.frame.width + c0, c1 - c0);
+            while set != 0 && near.n < NEAR_MAX {
+                let i = c0 + set.trailing_zeros() as usize;
+                set &= set - 1;
+                near.x[near.n] = i as f64 - ox;
+                near.y[near.n] = j as f64 - oy;
+                near.n += 1;
             }
         }
         near
@@ -1021,6 +1029,19 @@ fn small_cos_sin(d: f32) -> (f32, f32) {
     (cos, sin)
 }
 
+/// Bits `start .. start + len` (len < 64) of a bitmap, as the low bits of a word (0
+/// past its end).
+#[inline(always)]
+fn bit_range(bits: &[u64], start: usize, len: usize) -> u64 {
+    let (w, s) = (start / 64, start % 64);
+    let lo = bits.get(w).map_or(0, |&b| b >> s);
+    let hi = match (s, bits.get(w + 1)) {
+        (0, _) | (_, None) => 0,
+        (_, Some(&b)) => b << (64 - s),
+    };
+    (lo | hi) & ((1u64 << len) - 1)
+}
+
 /// Whether the cell under a grid-frame point blocks in a row-major bitmap, `None` outside
 /// the grid.
 #[inline(always)]
@@ -1104,6 +1125,7 @@ impl RayCast for Facet {
         self.exact.heap_bytes()
             + self.cells.heap_bytes()
             + self.bits.capacity() * 8
+            + self.walls.capacity() * 8
             + self.rows.heap_bytes()
             + self.table.capacity() * 2
             + self.rep_of_row.capacity()
@@ -1232,6 +1254,17 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    /// A bitmap's bit ranges, within a word and across two, and at the end of the map.
+    #[test]
+    fn bit_ranges_read_across_words() {
+        let bits = [0b1011u64 << 60, 0b110];
+        assert_eq!(bit_range(&bits, 60, 4), 0b1011);
+        assert_eq!(bit_range(&bits, 62, 5), 0b11010);
+        assert_eq!(bit_range(&bits, 64, 3), 0b110);
+        assert_eq!(bit_range(&bits, 126, 5), 0);
+        assert_eq!(bit_range(&bits, 0, 7), 0);
     }
 
     /// Near a wall the block's point can miss what the origin's rays meet first (a speck
