@@ -107,11 +107,12 @@
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
-//!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block side
+//!   2 bits per cell (bitmaps of the blocking cells and of the boundary walls) + the
+//!   [`super::MarchExact`] (1 byte per cell). The block side
 //!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
 //!   the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
 //!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
-//!   for 112 on the basement, 2-cell blocks and 160 bins, 39.4 MiB in all (with the 2 m
+//!   for 112 on the basement, 2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m
 //!   margin of the other tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the
 //!   bench's tight cloud ran at 0.72× the rays per second, 38.3 against 53.2 M, the same
 //!   run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
