@@ -94,8 +94,8 @@
 //! (r·Δ wide: 0.2 m at 5 m with the basement's 160 bins) that pokes into it without
 //! touching either edge ray can be missed, and so can a small feature nearer than about
 //! 1.4 / Δ cells (36 at 160 bins) that lies between the origin's ray and the block
-//! point's, except within three cells of an origin near a wall (step 0). A trusted facet's answer is within about half a
-//! cell of the wall entry. On the basement (random free-space queries): p95 0.11 cells,
+//! point's, except within three cells of an origin near a wall (step 0). A trusted
+//! facet's answer is within about half a cell of the wall entry. On the basement (random free-space queries): p95 0.11 cells,
 //! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
 //! and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
 //! CARMEN logs) break the assumption: on ACES's map-wide spread p99 is 2.3 cells (3.0
@@ -108,8 +108,7 @@
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   2 bits per cell (bitmaps of the blocking cells and of the boundary walls) + the
-//!   [`super::MarchExact`] (1 byte per cell). The block side
-//!   is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
+//!   [`super::MarchExact`] (1 byte per cell). The block side is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
 //!   the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
 //!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
 //!   for 112 on the basement, 2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m
@@ -438,9 +437,10 @@ impl Facet {
 
 /// The boundary walls (blocking cells with a free 4-neighbour, which a ray from free
 /// space enters before any other blocking cell) of the window of [`NEAR_RADIUS`] cells
-/// around an origin's cell, as their lower-left corners relative to the origin (cells). Every point outside the
-/// window is more than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's
-/// first hit in the window, when it lies within [`NEAR_CELLS`], is its first hit at all.
+/// around an origin's cell, as their lower-left corners relative to the origin (cells).
+/// Every point outside the window is more than [`NEAR_CELLS`] from every point of the
+/// origin's cell, so a ray's first hit in the window, when it lies within
+/// [`NEAR_CELLS`], is its first hit at all.
 ///
 /// Why: from an origin next to a wall the block's point, up to a cell and a half away,
 /// can miss what the origin's rays meet first (a speck beside the origin, the end of a
@@ -448,8 +448,9 @@ impl Facet {
 /// spreads of origins (4000 × 61 rays, the bench's global pattern) this took p99 from
 /// 333 to 1.2 px on nav2's warehouse (SLAM specks in narrow aisles), 1.98 → 1.14 px on
 /// Freiburg 079, 12.4 → 6.3 on Intel and 3.0 → 2.3 on ACES; the basement stays at
-/// 0.25 px. Cost on the basement: 0.97× the rays per second on the tight cloud (8.5 %
-/// of its origins are near a wall), 1.02× on the global spread (in-process A/B).
+/// 0.25 px. Cost on the basement: 0.95–0.97× the rays per second on the tight cloud
+/// (8.5 % of its origins are near a wall), 1.02× on the global spread (in-process A/B),
+/// nearly all of it in the slab tests.
 #[derive(Debug, Clone, Copy)]
 struct NearCells {
     x: [f64; NEAR_MAX],
@@ -526,7 +527,7 @@ struct TabledOrigin {
     /// The block's representative point, cells.
     cx: f64,
     cy: f64,
-    /// The blocking cells around it when it is near a wall ([`Facet::near_wall`]).
+    /// The boundary walls around it when it is near a wall ([`Facet::near_wall`]).
     near: Option<NearCells>,
 }
 
@@ -713,8 +714,8 @@ impl Facet {
     }
 
     /// The table pass over one pose's beams from `origin`: settled ranges go to `row`
-    /// (metres), the rest to `deferred` with their index `base + j` in the chunk's output. In slices of [`FAN`]
-    /// beams: the rays and their bins, then the table reads, then [`Facet::wedge_code`]
+    /// (metres), the rest to `deferred` with their index `base + j` in the chunk's
+    /// output. In slices of [`FAN`] beams: the rays and their bins, then the table reads, then [`Facet::wedge_code`]
     /// (vector code), then one pass that sorts the answers. `SERIES`: whether the bins are
     /// narrow enough for [`small_cos_sin`] ([`SERIES_MAX_RAD`]).
     #[inline(always)]
@@ -872,7 +873,7 @@ impl Facet {
         self.exact.bound_cells(col, row) == 0
     }
 
-    /// The blocking cells around an origin near a wall ([`Facet::near_wall`]).
+    /// The boundary walls around an origin near a wall ([`Facet::near_wall`]).
     fn near_cells(&self, ox: f64, oy: f64, col: usize, row: usize) -> NearCells {
         let mut near = NearCells {
             x: [0.0; NEAR_MAX],
