@@ -95,9 +95,9 @@
 //! touching either edge ray can be missed, and so can a small feature nearer than about
 //! 1.4 / Δ cells (36 at 160 bins) that lies between the origin's ray and the block
 //! point's, except within three cells of an origin near a wall (step 0). A trusted
-//! facet's answer is within about half a cell of the wall entry. On the basement (random free-space queries): p95 0.11 cells,
-//! p99 0.25. The tests hold it to p90 ≤ 0.5, p95 ≤ 1 and p99 ≤ 2 cells on generated maps
-//! and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
+//! facet's answer is within about half a cell of the wall entry. On the basement (random
+//! free-space queries): p95 0.11 cells, p99 0.24. The tests hold it to p90 ≤ 0.5,
+//! p95 ≤ 1 and p99 ≤ 2 cells on generated maps and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
 //! CARMEN logs) break the assumption: on ACES's map-wide spread p99 is 2.3 cells (3.0
 //! before step 0; 4.6 while the rays at an edge were traversed from where the near
 //! surface could begin instead of cast exactly), on Intel 6.3. That is why it is not the
@@ -108,8 +108,8 @@
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   2 bits per cell (bitmaps of the blocking cells and of the boundary walls) + the
-//!   [`super::MarchExact`] (1 byte per cell). The block side is the smallest power of two that keeps the table within [`TABLE_BUDGET_BYTES`] at
-//!   the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
+//!   [`super::MarchExact`] (1 byte per cell). The block side is the smallest power of
+//!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
 //!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
 //!   for 112 on the basement, 2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m
 //!   margin of the other tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the
@@ -715,9 +715,11 @@ impl Facet {
 
     /// The table pass over one pose's beams from `origin`: settled ranges go to `row`
     /// (metres), the rest to `deferred` with their index `base + j` in the chunk's
-    /// output. In slices of [`FAN`] beams: the rays and their bins, then the table reads, then [`Facet::wedge_code`]
-    /// (vector code), then one pass that sorts the answers. `SERIES`: whether the bins are
-    /// narrow enough for [`small_cos_sin`] ([`SERIES_MAX_RAD`]).
+    /// output. In slices of [`FAN`] beams: the rays and their bins, then the table reads,
+    /// then the slab tests of an origin near a wall ([`NearCells`]) and
+    /// [`Facet::wedge_code`] (vector code), then one pass that sorts the answers.
+    /// `SERIES`: whether the bins are narrow enough for [`small_cos_sin`]
+    /// ([`SERIES_MAX_RAD`]).
     #[inline(always)]
     fn table_pass<const SERIES: bool>(
         &self,
