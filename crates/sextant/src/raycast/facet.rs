@@ -97,11 +97,11 @@
 //! point's, except within three cells of an origin near a wall (step 0). A trusted
 //! facet's answer is within about half a cell of the wall entry. On the basement (random
 //! free-space queries): p95 0.11 cells, p99 0.24. The tests hold it to p90 ≤ 0.5,
-//! p95 ≤ 1 and p99 ≤ 2 cells on generated maps and on the Stata basement. Maps strewn with isolated specks (the GMapping maps of the
-//! CARMEN logs) break the assumption: on ACES's map-wide spread p99 is 2.3 cells (3.0
-//! before step 0; 4.6 while the rays at an edge were traversed from where the near
-//! surface could begin instead of cast exactly), on Intel 6.3. That is why it is not the
-//! default.
+//! p95 ≤ 1 and p99 ≤ 2 cells on generated maps and on the Stata basement. Maps strewn
+//! with isolated specks (the GMapping maps of the CARMEN logs) break the assumption: on
+//! ACES's map-wide spread p99 is 2.3 cells (3.0 before step 0; 4.6 while the rays at an
+//! edge were traversed from where the near surface could begin instead of cast exactly),
+//! on Intel 6.3. That is why it is not the default.
 //!
 //! # Costs
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
@@ -109,12 +109,13 @@
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
 //!   2 bits per cell (bitmaps of the blocking cells and of the boundary walls) + the
 //!   [`super::MarchExact`] (1 byte per cell). The block side is the smallest power of
-//!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then the bins rise, up to [`FINE_BINS`], as far as the budget
-//!   holds them at that side, since narrower wedges leave fewer rays at an edge: asked
-//!   for 112 on the basement, 2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m
-//!   margin of the other tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the
-//!   bench's tight cloud ran at 0.72× the rays per second, 38.3 against 53.2 M, the same
-//!   run; errors p95 0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
+//!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then
+//!   the bins rise, up to [`FINE_BINS`], as far as the budget holds them at that side,
+//!   since narrower wedges leave fewer rays at an edge: asked for 112 on the basement,
+//!   2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m margin of the other
+//!   tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the bench's tight cloud
+//!   ran at 0.72× the rays per second, 38.3 against 53.2 M, the same run; errors p95
+//!   0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
 //! - Build: an EDT, then one exact cast per tabled block and bin edge (a block's edges
 //!   through MarchExact's lanes) and the trust check of its facet, in parallel, on two
 //!   threads. On the basement: 1.64–1.68 s in the bench on a loaded host. The trust check
