@@ -107,12 +107,12 @@
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
-//!   2 bits per cell (bitmaps of the blocking cells and of the boundary walls) + the
-//!   [`super::MarchExact`] (1 byte per cell). The block side is the smallest power of
+//!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block
+//!   side is the smallest power of
 //!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then
 //!   the bins rise, up to [`FINE_BINS`], as far as the budget holds them at that side,
 //!   since narrower wedges leave fewer rays at an edge: asked for 112 on the basement,
-//!   2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m margin of the other
+//!   2-cell blocks and 160 bins, 39.4 MiB in all (with the 2 m margin of the other
 //!   tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the bench's tight cloud
 //!   ran at 0.72× the rays per second, 38.3 against 53.2 M, the same run; errors p95
 //!   0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
@@ -128,7 +128,7 @@
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads.
 
-use super::cells::{PaddedCells, Walk, boundary_walls, walk};
+use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
 use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
 use super::lut::{RankBits, dilate};
@@ -215,9 +215,6 @@ pub struct Facet {
     cells: PaddedCells,
     /// The blocking cells as bits (row-major), for the confirmation reads.
     bits: Vec<u64>,
-    /// The boundary walls (blocking cells with a free 4-neighbour) as bits, row-major:
-    /// a ray from free space enters one of them first ([`NearCells`]).
-    walls: Vec<u64>,
     rows: RankBits,
     /// `table[row * bins + k]`: range from the block's point along edge k, in
     /// `unit_cells`; [`NONE`] beyond the reach ([`reach_cells`]).
@@ -345,11 +342,6 @@ impl Facet {
         for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
             bits[i / 64] |= 1 << (i % 64);
         }
-        let mut walls = vec![0u64; (w * h).div_ceil(64)];
-        for (col, row) in boundary_walls(&b.blocks, w, h) {
-            let i = row * w + col;
-            walls[i / 64] |= 1 << (i % 64);
-        }
         let mids: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
                 let (sin, cos) = ((k as f64 + 0.5) * TAU / bins as f64).sin_cos();
@@ -415,7 +407,6 @@ impl Facet {
             exact,
             cells,
             bits,
-            walls,
             rows,
             table,
             rep_of_row,
@@ -436,12 +427,13 @@ impl Facet {
     }
 }
 
-/// The boundary walls (blocking cells with a free 4-neighbour, which a ray from free
-/// space enters before any other blocking cell) of the window of [`NEAR_RADIUS`] cells
-/// around an origin's cell, as their lower-left corners relative to the origin (cells).
-/// Every point outside the window is more than [`NEAR_CELLS`] from every point of the
-/// origin's cell, so a ray's first hit in the window, when it lies within
-/// [`NEAR_CELLS`], is its first hit at all.
+/// The blocking cells of the window of [`NEAR_RADIUS`] cells around an origin's cell, as
+/// runs along rows: boxes `[x, x + w] × [y, y + 1]` relative to the origin (cells). A
+/// ray enters a run's box where it enters the run's first cell, so one slab test stands
+/// for the run (a third to a half of the tests of one per cell, 1.02× the rays per
+/// second on the tight cloud, the same answers). Every point outside the window is more
+/// than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's first hit in the
+/// window, when it lies within [`NEAR_CELLS`], is its first hit at all.
 ///
 /// Why: from an origin next to a wall the block's point, up to a cell and a half away,
 /// can miss what the origin's rays meet first (a speck beside the origin, the end of a
@@ -449,13 +441,14 @@ impl Facet {
 /// spreads of origins (4000 × 61 rays, the bench's global pattern) this took p99 from
 /// 333 to 1.2 px on nav2's warehouse (SLAM specks in narrow aisles), 1.98 → 1.14 px on
 /// Freiburg 079, 12.4 → 6.3 on Intel and 3.0 → 2.3 on ACES; the basement stays at
-/// 0.25 px. Cost on the basement: 0.95–0.97× the rays per second on the tight cloud
-/// (8.5 % of its origins are near a wall), 1.02× on the global spread (in-process A/B),
-/// nearly all of it in the slab tests.
+/// 0.25 px. Cost on the basement: 0.98× the rays per second on the tight cloud (8.5 %
+/// of its origins are near a wall; in-process A/B), nearly all of it in the slab tests.
 #[derive(Debug, Clone, Copy)]
 struct NearCells {
     x: [f64; NEAR_MAX],
     y: [f64; NEAR_MAX],
+    /// Run lengths, cells.
+    w: [f64; NEAR_MAX],
     n: usize,
 }
 
@@ -463,19 +456,19 @@ struct NearCells {
 /// p99 from 2.5 to 1.2 px for 1 % of the tight cloud's rays per second.
 const NEAR_RADIUS: usize = 3;
 
-/// The window's cells other than the origin's.
-const NEAR_MAX: usize = (2 * NEAR_RADIUS + 1) * (2 * NEAR_RADIUS + 1) - 1;
+/// The most runs a window holds: r + 1 in each of its 2r + 1 rows of 2r + 1 cells.
+const NEAR_MAX: usize = (NEAR_RADIUS + 1) * (2 * NEAR_RADIUS + 1);
 
 /// How far [`NearCells`] answers for, cells.
 const NEAR_CELLS: f64 = NEAR_RADIUS as f64;
 
 impl NearCells {
-    /// Where a ray along `(dx, dy)` from the origin first enters one of the cells (slab
-    /// test, with the components' inverses `(ix, iy)`, finite), ∞ when it enters none.
+    /// Where a ray along `(dx, dy)` from the origin first enters run `c` (slab test, with
+    /// the components' inverses `(ix, iy)`, finite), ∞ when it does not.
     /// Free of branches.
     #[inline(always)]
     fn hit(&self, c: usize, ix: f64, iy: f64) -> f64 {
-        let (tx0, tx1) = (self.x[c] * ix, (self.x[c] + 1.0) * ix);
+        let (tx0, tx1) = (self.x[c] * ix, (self.x[c] + self.w[c]) * ix);
         let (ty0, ty1) = (self.y[c] * iy, (self.y[c] + 1.0) * iy);
         let enter = tx0.min(tx1).max(ty0.min(ty1));
         let exit = tx0.max(tx1).min(ty0.max(ty1));
@@ -486,14 +479,14 @@ impl NearCells {
         }
     }
 
-    /// [`NearCells::hit`] over all the cells: the first hit of one ray.
+    /// [`NearCells::hit`] over all the runs: the first hit of one ray.
     fn first_hit(&self, dx: f64, dy: f64) -> f64 {
         let (ix, iy) = (finite_inverse(dx), finite_inverse(dy));
         (0..self.n).fold(f64::INFINITY, |t, c| t.min(self.hit(c, ix, iy)))
     }
 
-    /// The first hits of rays along `(dx[i], dy[i])` into `t` (∞ where none), cell by
-    /// cell over the rays, so that the rays' loop becomes vector code.
+    /// The first hits of rays along `(dx[i], dy[i])` into `t` (∞ where none), run by run
+    /// over the rays, so that the rays' loop becomes vector code.
     #[inline(always)]
     fn first_hits(&self, dx: &[f64], dy: &[f64], t: &mut [f64]) {
         let mut ix = [0.0; FAN];
@@ -528,7 +521,7 @@ struct TabledOrigin {
     /// The block's representative point, cells.
     cx: f64,
     cy: f64,
-    /// The boundary walls around it when it is near a wall ([`Facet::near_wall`]).
+    /// The blocking cells around it when it is near a wall ([`Facet::near_wall`]).
     near: Option<NearCells>,
 }
 
@@ -876,23 +869,26 @@ impl Facet {
         self.exact.bound_cells(col, row) == 0
     }
 
-    /// The boundary walls around an origin near a wall ([`Facet::near_wall`]).
+    /// The blocking cells around an origin near a wall ([`Facet::near_wall`]), as runs.
     fn near_cells(&self, ox: f64, oy: f64, col: usize, row: usize) -> NearCells {
         let mut near = NearCells {
             x: [0.0; NEAR_MAX],
             y: [0.0; NEAR_MAX],
+            w: [0.0; NEAR_MAX],
             n: 0,
         };
         let r = NEAR_RADIUS;
         let (c0, c1) = (col.saturating_sub(r), (col + r + 1).min(self.frame.width));
         for j in row.saturating_sub(r)..(row + r + 1).min(self.frame.height) {
-            // The window's part of row j: 2r + 1 bits, from one or two words.
-            let mut set = bit_range(&self.walls, j * self.frame.width + c0, c1 - c0);
+            // The window's part of row j (2r + 1 bits, from one or two words), run by run.
+            let mut set = bit_range(&self.bits, j * self.frame.width + c0, c1 - c0);
             while set != 0 && near.n < NEAR_MAX {
-                let i = c0 + set.trailing_zeros() as usize;
-                set &= set - 1;
-                near.x[near.n] = i as f64 - ox;
+                let start = set.trailing_zeros();
+                let len = (!(set >> start)).trailing_zeros();
+                set &= !(((1u64 << len) - 1) << start);
+                near.x[near.n] = (c0 + start as usize) as f64 - ox;
                 near.y[near.n] = j as f64 - oy;
+                near.w[near.n] = f64::from(len);
                 near.n += 1;
             }
         }
@@ -1130,7 +1126,6 @@ impl RayCast for Facet {
         self.exact.heap_bytes()
             + self.cells.heap_bytes()
             + self.bits.capacity() * 8
-            + self.walls.capacity() * 8
             + self.rows.heap_bytes()
             + self.table.capacity() * 2
             + self.rep_of_row.capacity()

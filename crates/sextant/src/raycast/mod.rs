@@ -177,8 +177,9 @@
 //!   so that a wall crossing the max-range circle inside a wedge is a facet (exact casts
 //!   6.29 → 5.70 % of the tight cloud's rays, 1.02× tight, 1.01× global, build +3 %); the
 //!   wedge code in f32 (1.024× tight, 1.004× global); and origins near a wall checked
-//!   against the blocking cells around them (0.97× tight, 1.02× global, for p99 332 →
-//!   1.2 px on nav2's warehouse and 1.56 → 1.09 on Freiburg 079). The acceptance script
+//!   against the blocking cells around them (0.95–0.97× tight with one slab test per
+//!   cell, 0.98× with one per run of cells in a row, for p99 332 → 1.2 px on nav2's
+//!   warehouse and 1.56 → 1.09 on Freiburg 079). The acceptance script
 //!   then gave Facet 42.4 M (rounds 43.5 / 27.6 / 42.4, peer PCDDT 20.1 M) before the
 //!   near-wall check and 40.5 M after it (41.4 / 36.1 / 40.5, peer PCDDT 19.5 M, build
 //!   1.60 s, p95 0.11 / p99 0.24 cells); paired bench runs of the binaries before and
