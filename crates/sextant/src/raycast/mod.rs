@@ -182,9 +182,10 @@
 //!   warehouse and 1.56 → 1.09 on Freiburg 079). The acceptance script
 //!   then gave Facet 42.4 M (rounds 43.5 / 27.6 / 42.4, peer PCDDT 20.1 M) before the
 //!   near-wall check and 40.5 M after it (41.4 / 36.1 / 40.5, peer PCDDT 19.5 M, build
-//!   1.60 s, p95 0.11 / p99 0.24 cells); paired bench runs of the binaries before and
-//!   after this session's three changes gave 46.4 against 45.5 M (medians of 3). Tried,
-//!   none kept:
+//!   1.60 s, p95 0.11 / p99 0.24 cells), and with the near-wall runs 39.6 M (42.6 /
+//!   39.6 / 35.6, peer PCDDT 14.8 M on a host loaded enough to put the build at 1.85 s);
+//!   paired bench runs of the binaries before and after this session's three changes
+//!   gave 46.4 against 45.5 M (medians of 3). Tried, none kept:
 //!   - A looser jump test (`SLOPE_TOL` 6, 8, 12 instead of 4): 1.045, 1.06 and 1.09×
 //!     tight with the basement's errors unchanged, but Freiburg 079's map-wide p99 1.99 →
 //!     2.7, 3.1 and 3.4 cells (and ACES 3.0 → 3.6, 4.0, 4.4): the gain is steep wedges'
