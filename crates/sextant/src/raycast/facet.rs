@@ -430,8 +430,8 @@ impl Facet {
 /// The blocking cells of the window of [`NEAR_RADIUS`] cells around an origin's cell, as
 /// runs along rows: boxes `[x, x + w] × [y, y + 1]` relative to the origin (cells). A
 /// ray enters a run's box where it enters the run's first cell, so one slab test stands
-/// for the run (a third to a half of the tests of one per cell, 1.02× the rays per
-/// second on the tight cloud, the same answers). Every point outside the window is more
+/// for the run (1.02× the rays per second on the tight cloud against one test per
+/// boundary cell, the same answers). Every point outside the window is more
 /// than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's first hit in the
 /// window, when it lies within [`NEAR_CELLS`], is its first hit at all.
 ///

@@ -53,10 +53,14 @@ impl MarchExact {
         })
     }
 
-    /// The free-distance bound of cell (col, row), whole cells (0 also outside the grid):
-    /// every blocking cell is at least this far from every point of the cell.
+    /// The free-distance bound of cell (col, row), whole cells (0 for a blocking cell and
+    /// outside the grid): every blocking cell is at least this far from every point of
+    /// the cell.
     #[inline]
     pub(crate) fn bound_cells(&self, col: usize, row: usize) -> u8 {
+        if col >= self.frame.width || row >= self.frame.height {
+            return 0;
+        }
         let c = &self.cells;
         match c.bytes.get((row + 1) * c.stride + col + 1) {
             Some(&b) if b != super::cells::BLOCKED => b,
