@@ -228,9 +228,15 @@ fn walk_until(
             return Walk::End;
         }
         idx = idx.wrapping_add_signed(step);
+        // One test per crossing on the way: BLOCKED is at least any `pause_bound`.
         match bytes.get(idx) {
-            Some(&BLOCKED) => return Walk::Hit(t),
-            Some(&b) if b >= pause_bound => return Walk::Paused(t, idx),
+            Some(&b) if b >= pause_bound => {
+                return if b == BLOCKED {
+                    Walk::Hit(t)
+                } else {
+                    Walk::Paused(t, idx)
+                };
+            }
             Some(_) => {}
             None => return Walk::End,
         }
@@ -311,8 +317,9 @@ struct Lane {
     t: f64,
     /// Cells jumped since `t`.
     jumped: u32,
-    /// `t_end − t`.
-    remaining: f64,
+    /// `ceil(t_end − t)`, saturated to 0..=u32::MAX: a whole number of cells jumped
+    /// from `t` reaches the end exactly when it is at least this.
+    remaining_cells: u32,
     /// The point, 32.32 fixed point.
     fx: i64,
     fy: i64,
@@ -337,7 +344,7 @@ impl Lane {
             beam,
             t,
             jumped: 0,
-            remaining: 0.0,
+            remaining_cells: 0,
             fx: 0,
             fy: 0,
             fdx: (d.dx * Self::ONE) as i64,
@@ -352,7 +359,7 @@ impl Lane {
     fn restart(&mut self, t: f64) {
         self.t = t;
         self.jumped = 0;
-        self.remaining = self.d.t_end - t;
+        self.remaining_cells = (self.d.t_end - t).ceil() as u32;
         self.fx = ((self.d.ox + t * self.d.dx) * Self::ONE) as i64;
         self.fy = ((self.d.oy + t * self.d.dy) * Self::ONE) as i64;
     }
@@ -396,7 +403,7 @@ impl Lane {
     #[inline(always)]
     fn jump(&mut self, b: u8) -> Option<f64> {
         self.jumped += u32::from(b);
-        if f64::from(self.jumped) >= self.remaining {
+        if self.jumped >= self.remaining_cells {
             return Some(f64::INFINITY);
         }
         if self.jumped >= Self::RESYNC_CELLS {
