@@ -992,13 +992,19 @@ impl Facet {
     /// `None` to cast exactly.
     #[inline(always)]
     fn confirm(&self, ray: &Ray, t: f64) -> Option<f64> {
-        // Free just before t, blocking just after.
+        // Free just before t, blocking just after. For t ≥ PROBE_CELLS the point before
+        // t lies between the origin and the point after it (rounding is monotonic), so
+        // when the latter is inside the grid, so is the former: one test of the grid's
+        // edges for both. (A shorter t, from an origin at a wall, is traversed.)
         let before = t - PROBE_CELLS;
         let after = t + PROBE_CELLS;
-        if self.blocking_at(ray.ox + before * ray.dx, ray.oy + before * ray.dy) == Some(false)
-            && self.blocking_at(ray.ox + after * ray.dx, ray.oy + after * ray.dy) == Some(true)
-        {
-            return Some(t);
+        let (ax, ay) = (ray.ox + after * ray.dx, ray.oy + after * ray.dy);
+        if before >= 0.0 && self.frame.contains(ax, ay) {
+            let (bx, by) = (ray.ox + before * ray.dx, ray.oy + before * ray.dy);
+            let w = self.frame.width;
+            if !bit_at(&self.bits, w, bx, by) && bit_at(&self.bits, w, ax, ay) {
+                return Some(t);
+            }
         }
         // Not confirmed (a staircase wall, a slanted view): traverse exactly around t.
         self.refine(ray, t)
@@ -1047,11 +1053,17 @@ fn bit_range(bits: &[u64], start: usize, len: usize) -> u64 {
 /// the grid.
 #[inline(always)]
 fn blocking_bit(bits: &[u64], frame: &GridFrame, x: f64, y: f64) -> Option<bool> {
-    if !(x >= 0.0 && y >= 0.0 && x < frame.w_f && y < frame.h_f) {
-        return None;
-    }
-    let i = y as usize * frame.width + x as usize;
-    Some(bits.get(i / 64)? >> (i % 64) & 1 == 1)
+    frame
+        .contains(x, y)
+        .then(|| bit_at(bits, frame.width, x, y))
+}
+
+/// The bit of the cell under a grid-frame point inside the grid (`width` cells wide)
+/// in a row-major bitmap.
+#[inline(always)]
+fn bit_at(bits: &[u64], width: usize, x: f64, y: f64) -> bool {
+    let i = y as usize * width + x as usize;
+    bits.get(i / 64).is_some_and(|b| b >> (i % 64) & 1 == 1)
 }
 
 /// Whether the facet from wall point `h0` to `h1` is a straight boundary for every ray

@@ -239,8 +239,7 @@ impl GridFrame {
     pub fn origin_cells(&self, x: f64, y: f64) -> Option<(f64, f64, usize, usize)> {
         let ox = self.m_a * x + self.m_b * y + self.m_tx;
         let oy = self.m_c * x + self.m_d * y + self.m_ty;
-        // The negated comparisons also reject NaN.
-        if !(ox >= 0.0 && oy >= 0.0 && ox < self.w_f && oy < self.h_f) {
+        if !self.contains(ox, oy) {
             return None;
         }
         Some((ox, oy, ox as i32 as usize, oy as i32 as usize))
@@ -264,6 +263,12 @@ impl GridFrame {
             f64::INFINITY
         };
         tx.min(ty)
+    }
+
+    /// Whether a grid-frame point (cells) lies inside the grid (false for NaN).
+    #[inline(always)]
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= 0.0 && y >= 0.0 && x < self.w_f && y < self.h_f
     }
 
     /// Where the ray stops counting, cells: the nearer of max range and the grid border.
