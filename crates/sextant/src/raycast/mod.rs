@@ -199,6 +199,26 @@
 //!     warehouse 0.03 px), a traversal of 6 crossings from the origin (0.93×; 0.22 px),
 //!     the same only for origins beside a blocking cell (0.96×; 0.25 px), and a 5 × 5
 //!     window instead of 7 × 7 (0.98×; 2.5 px).
+//! - Landed next (the same in-process A/B, the same answers): the traversal tests each
+//!   crossing's byte once (1.02× tight), the lanes end on a whole count of cells (about
+//!   1.01×), and a facet's confirmation tests the grid's edges once (1.01–1.02×). The
+//!   acceptance script then gave Facet 39.3 M (rounds 39.3 / 32.2 / 39.9, peer PCDDT
+//!   21.3 M, rounds 21.3 / 14.3 / 21.5; build 1.77 s, p95 0.11 / p99 0.24 cells) on a
+//!   host loaded enough that the same binary ran 25–41 M in the bench within minutes.
+//!   Ablation then: with the deferred exact casts left out the tight cloud ran 1.7×
+//!   faster (65.8 against 39.0 M), so they take about 40 % of the time for the 6–11 %
+//!   of rays they get (five tight clouds: about 15 jumps and 11 crossings per cast).
+//!   Tried, none kept:
+//!   - The traversal's crossing without branches (selects for the x or y step):
+//!     0.86×; the branch on the axis is mostly predicted.
+//!   - The deferred casts sorted by heading before the lanes: 0.95×.
+//!   - The deferred casts by wavefront marching (the design above, as Facet's third
+//!     pass, i32 bounds for the gathers, 6.8 MB more): the same answers, 0.3 % of the
+//!     rays recast in f64 (a crossing within 10⁻⁵ of a tie, a jump onto a wall). With
+//!     chunks of 16 poses (about 60 rays a wave) 0.88×; with 64, 0.95–1.01× in-process
+//!     and 1.05–1.10× in separate runs, the global spread 0.84×: a wave of a few
+//!     hundred rays spends many steps in the scalar remainder, and the i32 bounds do not
+//!     stay in the cache.
 
 pub mod bresenham;
 pub mod cddt;
