@@ -204,7 +204,8 @@
 //!   1.01×), and a facet's confirmation tests the grid's edges once (1.01–1.02×). The
 //!   acceptance script then gave Facet 39.3 M (rounds 39.3 / 32.2 / 39.9, peer PCDDT
 //!   21.3 M, rounds 21.3 / 14.3 / 21.5; build 1.77 s, p95 0.11 / p99 0.24 cells) on a
-//!   host loaded enough that the same binary ran 25–41 M in the bench within minutes.
+//!   host loaded enough that the same binary ran 25–41 M in the bench within minutes;
+//!   a second run gave 41.3 M (41.3 / 43.8 / 33.5, peer PCDDT 20.0 M, build 1.70 s).
 //!   Ablation then: with the deferred exact casts left out the tight cloud ran 1.7×
 //!   faster (65.8 against 39.0 M), so they take about 40 % of the time for the 6–11 %
 //!   of rays they get (five tight clouds: about 15 jumps and 11 crossings per cast).
