@@ -431,7 +431,7 @@ impl Facet {
 /// runs along rows: boxes `[x, x + w] × [y, y + 1]` relative to the origin (cells). A
 /// ray enters a run's box where it enters the run's first cell, so one slab test stands
 /// for the run (1.02× the rays per second on the tight cloud against one test per
-/// boundary cell, the same answers). Every point outside the window is more
+/// boundary wall, the same answers). Every point outside the window is more
 /// than [`NEAR_CELLS`] from every point of the origin's cell, so a ray's first hit in the
 /// window, when it lies within [`NEAR_CELLS`], is its first hit at all.
 ///

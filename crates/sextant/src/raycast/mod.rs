@@ -216,10 +216,10 @@
 //!   - The deferred casts by wavefront marching (the design above, as Facet's third
 //!     pass, i32 bounds for the gathers, 6.8 MB more): the same answers, 0.3 % of the
 //!     rays recast in f64 (a crossing within 10⁻⁵ of a tie, a jump onto a wall). With
-//!     chunks of 16 poses (about 60 rays a wave) 0.88×; with 64, 0.95–1.01× in-process
-//!     and 1.05–1.10× in separate runs, the global spread 0.84×: a wave of a few
-//!     hundred rays spends many steps in the scalar remainder, and the i32 bounds do not
-//!     stay in the cache.
+//!     chunks of 16 poses (about 60 rays a wave, 35 on average per pass) 0.88×; with
+//!     64 or 256, 0.92–1.01× in-process and 1.01–1.11× in separate runs, the global
+//!     spread 0.84× (64): small waves run much of their steps in the scalar remainder,
+//!     and the i32 bounds likely leave the cache (not measured).
 
 pub mod bresenham;
 pub mod cddt;
