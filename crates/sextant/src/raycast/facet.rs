@@ -53,24 +53,34 @@
 //! 3. One edge ray beyond the table's reach, or a jump: an edge lies between the edge
 //!    rays; the ray meets the near surface or passes it, which only an exact cast tells.
 //! 4. Everything else (a ray parallel to its facet, a traversal that found nothing in its
-//!    stretch, an origin block whose cells all block, an origin outside the tabled
-//!    space): an exact cast by [`super::MarchExact`].
+//!    stretch, an origin block whose cells all block): an exact cast (below). An origin
+//!    outside the tabled space has all its rays cast by [`super::MarchExact`].
 //!
-//! A batch works in three passes over each chunk of [`BATCH_CHUNK`] poses: the table
-//! reads of all its rays, then the grid's confirmations of the facets that are not
-//! trusted (step 2), then the exact casts of steps 3 and 4 over the rays of the whole
-//! chunk, by MarchExact's interleaved lanes, whose traversals overlap instead of each
-//! waiting out its own latency. Each pass does one kind of work, and a chunk's exact
-//! casts keep the lanes full where a pose's few left them idle: 1.17× the rays per second
-//! of passes per pose on the bench's tight cloud (medians of 5 paired runs, 35.5 against
-//! 30.3 M; the global spread 18.6 against 14.8 M in 3), with the same answers. The table
-//! pass itself runs over a pose's beams as arrays (directions, bins, entries, then the
-//! intersection without branches, the bin-edge directions turned from the ray's own
+//! **Exact casts by row spans.** The rays the table cannot settle (steps 3 and 4, and
+//! step 2's unconfirmed ones: 6–7 % on the bench's tight cloud) are cast exactly by a
+//! span scan (`span.rs`): the cells a ray crosses in one grid row are consecutive
+//! columns, so one 64-bit read of a row-major occupancy bitmap tests the row's whole
+//! span, and a ray crosses at most 0.71 rows per cell of range (0.37 on average; a ray
+//! nearer the y axis reads a column-major bitmap). The scan starts at the free
+//! distance of the origin's cell (its EDT bound). These rays pass a corner or run near
+//! a wall, where MarchExact's isotropic jumps shrink to single cells; each row's read
+//! depends on the row's index only, not on the row before. On the bench's tight cloud
+//! the scan takes about half the time per ray of MarchExact's four interleaved lanes
+//! (the same 13 692 rays: 76 against 141 ns, 102 against 200 ns at a busier moment; the
+//! lanes stay ahead for rays of more than about 30 rows, a sixth of these), and Facet
+//! ran 1.17–1.33× faster with it (in-process A/B, 30 alternations, the same answers to
+//! the bit), the global spread 1.16–1.22×. Casting them in the pass that settles each
+//! ray, instead of deferring them to a later pass over a chunk of poses, is another
+//! 1.02–1.05×.
+//!
+//! The table pass runs over a pose's beams as arrays (directions, bins, entries, then
+//! the intersection without branches, the bin-edge directions turned from the ray's own
 //! rather than read from a table), which the compiler turns into vector code: 1.10×
-//! again (38.7 against 35.3 M; global 17.3 against 16.6 M), the same answers up to
-//! float rounding. The intersection is computed in f32, twice the vector lanes of f64
-//! (AVX-512 here): 1.024× on the tight cloud, 1.004× on the global spread (in-process
-//! A/B, 30 alternations), the same error percentiles.
+//! (38.7 against 35.3 M; global 17.3 against 16.6 M, when the exact casts went through
+//! MarchExact's lanes), the same answers up to float rounding. The intersection is
+//! computed in f32, twice the vector lanes of f64 (AVX-512 here): 1.024× on the tight
+//! cloud, 1.004× on the global spread (in-process A/B, 30 alternations), the same
+//! error percentiles.
 //!
 //! **Trusted facets.** For each bin edge k of a block the build checks the facet from
 //! h_k to h_{k+1} against the grid: a ray of the wedge from anywhere in the block meets
@@ -107,12 +117,13 @@
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
-//!   1 bit per cell (bitmap) + the [`super::MarchExact`] (1 byte per cell). The block
+//!   3 bits per cell (bitmaps: one for the confirmations, and the span scan's by rows
+//!   and by columns) + the [`super::MarchExact`] (1 byte per cell). The block
 //!   side is the smallest power of
 //!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then
 //!   the bins rise, up to [`FINE_BINS`], as far as the budget holds them at that side,
 //!   since narrower wedges leave fewer rays at an edge: asked for 112 on the basement,
-//!   2-cell blocks and 160 bins, 39.4 MiB in all (with the 2 m margin of the other
+//!   2-cell blocks and 160 bins, 39.8 MiB in all (with the 2 m margin of the other
 //!   tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the bench's tight cloud
 //!   ran at 0.72× the rays per second, 38.3 against 53.2 M, the same run; errors p95
 //!   0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
@@ -126,12 +137,14 @@
 //!   table's reach (`reach_cells`, 1.16× max range) put about 3 % back.
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
-//!   that is not trusted two bitmap reads.
+//!   that is not trusted two bitmap reads. An exact cast: five divisions and one
+//!   bitmap read per row crossed.
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
 use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
 use super::lut::{RankBits, dilate};
+use super::span::SpanBits;
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::{CellState, OccupancyGrid};
@@ -215,6 +228,7 @@ pub struct Facet {
     cells: PaddedCells,
     /// The blocking cells as bits (row-major), for the confirmation reads.
     bits: Vec<u64>,
+    spans: SpanBits,
     rows: RankBits,
     /// `table[row * bins + k]`: range from the block's point along edge k, in
     /// `unit_cells`; [`NONE`] beyond the reach ([`reach_cells`]).
@@ -269,6 +283,7 @@ impl Facet {
         let (w, h) = (g.width(), g.height());
         let exact = MarchExact::new(grid, config)?;
         let cells = PaddedCells::new(&b.blocks, w, h, false);
+        let spans = SpanBits::new(&b.blocks, w, h);
 
         // Cells where particles can be: the enclosed free space and a margin around it.
         let mut free = grid.enclosed_free_mask();
@@ -407,6 +422,7 @@ impl Facet {
             exact,
             cells,
             bits,
+            spans,
             rows,
             table,
             rep_of_row,
@@ -575,10 +591,7 @@ impl Kernel for Facet {
             Answer::Confirm(t) => self.confirm(ray, t),
             Answer::Exact => None,
         };
-        settled.unwrap_or_else(|| {
-            self.exact
-                .cast_cells(&(ray.ox as usize, ray.oy as usize), ray)
-        })
+        settled.unwrap_or_else(|| self.cast_exact(ray))
     }
 }
 
@@ -613,38 +626,11 @@ impl Fan {
     }
 }
 
-/// The rays of a batch chunk that the table does not settle, taken up after the chunk's
-/// table reads (each with the index of its range in the chunk's output).
-#[derive(Debug, Default)]
-struct Deferred {
-    /// Facet hits to confirm, with the intersection (cells).
-    confirm: Vec<(Ray, usize, f64)>,
-    /// Rays for MarchExact's lanes, and where each one's range goes.
-    exact: Vec<Ray>,
-    exact_at: Vec<usize>,
-}
-
-impl Deferred {
-    fn clear(&mut self) {
-        self.confirm.clear();
-        self.exact.clear();
-        self.exact_at.clear();
-    }
-
-    /// A ray to cast exactly, its range to go to `at`.
-    fn cast(&mut self, ray: Ray, at: usize) {
-        self.exact.push(ray);
-        self.exact_at.push(at);
-    }
-}
-
 impl Facet {
-    /// The filter pattern. Per chunk of poses, the table answers what it can in one pass;
-    /// the facet hits it cannot vouch for are confirmed in a second, and the rest cast
-    /// exactly in a third, by MarchExact's lanes over rays of the whole chunk. Each pass
-    /// runs one kind of work, so its branches are predictable, and the lanes stay full
-    /// where one pose's few exact casts left them idle. Every range depends on its own
-    /// pose and beam only, so the result is the same in any chunking and on any thread.
+    /// The filter pattern: per pose, the table pass over its beams, which settles each
+    /// ray there (a confirmation or an exact cast where the table cannot vouch for a
+    /// facet). Every range depends on its own pose and beam only, so the result is the
+    /// same in any chunking and on any thread.
     fn cast_chunks(&self, laser_poses: &[Pose2], beam_angles_rad: &[f64], out: &mut [f32]) {
         let Some(beams) = batch_beams(laser_poses, beam_angles_rad, out) else {
             return;
@@ -654,9 +640,8 @@ impl Facet {
         let max = self.frame.max_range_m as f32;
         out.par_chunks_mut(BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(BATCH_CHUNK))
-            .for_each_init(Deferred::default, |deferred, (out, poses)| {
-                deferred.clear();
-                for (n, (pose, row)) in poses.iter().zip(out.chunks_exact_mut(k)).enumerate() {
+            .for_each(|(out, poses)| {
+                for (pose, row) in poses.iter().zip(out.chunks_exact_mut(k)) {
                     let Some((ox, oy, col, r, th)) = self.frame.pose_origin(pose) else {
                         row.fill(max);
                         continue;
@@ -684,34 +669,19 @@ impl Facet {
                             .near_wall(col, r)
                             .then(|| self.near_cells(rays.ox, rays.oy, col, r)),
                     };
-                    let base = n * k;
                     if self.bin_rad <= SERIES_MAX_RAD {
-                        self.table_pass::<true>(&fan, &rays, &origin, row, base, deferred);
+                        self.table_pass::<true>(&fan, &rays, &origin, row);
                     } else {
-                        self.table_pass::<false>(&fan, &rays, &origin, row, base, deferred);
+                        self.table_pass::<false>(&fan, &rays, &origin, row);
                     }
                 }
-                // (Taken out and put back, keeping its allocation, while the exact list grows.)
-                let confirm = std::mem::take(&mut deferred.confirm);
-                for &(ray, at, t) in &confirm {
-                    match self.confirm(&ray, t) {
-                        Some(t) => out[at] = self.frame.metres_of(t) as f32,
-                        None => deferred.cast(ray, at),
-                    }
-                }
-                deferred.confirm = confirm;
-                let at = &deferred.exact_at;
-                self.exact.cast_rays(&deferred.exact, |i, range| {
-                    out[at[i]] = self.frame.metres_of(range) as f32;
-                });
             });
     }
 
-    /// The table pass over one pose's beams from `origin`: settled ranges go to `row`
-    /// (metres), the rest to `deferred` with their index `base + j` in the chunk's
-    /// output. In slices of [`FAN`] beams: the rays and their bins, then the table reads,
-    /// then the slab tests of an origin near a wall ([`NearCells`]) and
-    /// [`Facet::wedge_code`] (vector code), then one pass that sorts the answers.
+    /// The table pass over one pose's beams from `origin`, the ranges to `row` (metres).
+    /// In slices of [`FAN`] beams: the rays and their bins, then the table reads, then
+    /// the slab tests of an origin near a wall ([`NearCells`]) and [`Facet::wedge_code`]
+    /// (vector code), then one pass that settles each answer.
     /// `SERIES`: whether the bins are narrow enough for [`small_cos_sin`]
     /// ([`SERIES_MAX_RAD`]).
     #[inline(always)]
@@ -721,8 +691,6 @@ impl Facet {
         rays: &PoseRays,
         origin: &TabledOrigin,
         row: &mut [f32],
-        base: usize,
-        deferred: &mut Deferred,
     ) {
         let &TabledOrigin {
             row_start,
@@ -777,12 +745,14 @@ impl Facet {
                     *o = self.frame.metres_of(t_near[i]) as f32;
                     continue;
                 }
-                let at = base + j0 + i;
-                match self.answer(code[i], f64::from(t[i]), &ray) {
-                    Answer::Range(t) => *o = self.frame.metres_of(t) as f32,
-                    Answer::Confirm(t) => deferred.confirm.push((ray, at, t)),
-                    Answer::Exact => deferred.cast(ray, at),
-                }
+                let t = match self.answer(code[i], f64::from(t[i]), &ray) {
+                    Answer::Range(t) => t,
+                    Answer::Confirm(t) => self
+                        .confirm(&ray, t)
+                        .unwrap_or_else(|| self.cast_exact(&ray)),
+                    Answer::Exact => self.cast_exact(&ray),
+                };
+                *o = self.frame.metres_of(t) as f32;
             }
         }
     }
@@ -846,6 +816,15 @@ impl Facet {
             }
             _ => Answer::Exact,
         }
+    }
+
+    /// The exact range of a ray (cells; ∞ when it meets nothing before its end): a span
+    /// scan ([`SpanBits`]) from the free distance of the origin's cell on.
+    #[inline(always)]
+    fn cast_exact(&self, ray: &Ray) -> f64 {
+        let t0 = f64::from(self.exact.bound_cells(ray.ox as usize, ray.oy as usize));
+        let t_end = self.frame.end_cells(ray);
+        self.spans.cast(ray.ox, ray.oy, ray.dx, ray.dy, t0, t_end)
     }
 
     /// The exact traversal from `t0` for at most `steps` crossings, assuming the ray free
@@ -1138,6 +1117,7 @@ impl RayCast for Facet {
         self.exact.heap_bytes()
             + self.cells.heap_bytes()
             + self.bits.capacity() * 8
+            + self.spans.heap_bytes()
             + self.rows.heap_bytes()
             + self.table.capacity() * 2
             + self.rep_of_row.capacity()

@@ -68,15 +68,9 @@ impl MarchExact {
         }
     }
 
-    /// Casts rays of any origins, several at a time as a batch's beams are:
-    /// `done(i, range)` with ray i's range (cells; ∞ when it meets nothing before its
-    /// end).
-    #[inline]
-    pub(crate) fn cast_rays(&self, rays: &[Ray], done: impl FnMut(usize, f64)) {
-        march_edt_rays(&self.cells, &self.frame, rays, MIN_JUMP, done);
-    }
-
-    /// [`MarchExact::cast_rays`] out to another max range (cells).
+    /// Casts rays of any origins out to `max_range_cells`, several at a time as a
+    /// batch's beams are: `done(i, range)` with ray i's range (cells; ∞ when it meets
+    /// nothing before its end).
     #[inline]
     pub(crate) fn cast_rays_to(
         &self,

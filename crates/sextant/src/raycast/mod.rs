@@ -220,6 +220,22 @@
 //!     64 or 256, 0.92–1.01× in-process and 1.01–1.11× in separate runs, the global
 //!     spread 0.84× (64): small waves run much of their steps in the scalar remainder,
 //!     and the i32 bounds likely leave the cache (not measured).
+//! - Landed next: the exact casts of [`Facet`] by **row spans** (`span.rs`): the cells
+//!   a ray crosses in one grid row are consecutive columns, so one 64-bit read of a
+//!   row-major occupancy bitmap (column-major for a ray nearer the y axis) tests a row's
+//!   whole span, from the free distance of the origin's cell on. The same answers to
+//!   the bit; 1.17–1.33× tight, 1.16–1.22× global (in-process A/B, 30 alternations);
+//!   on the same 13 692 rays of a tight cloud about half the time per ray of
+//!   MarchExact's lanes (76 against 141 ns), which stay ahead only for rays of more
+//!   than about 30 rows. Cast in the pass that settles each ray, not deferred to a
+//!   chunk's later pass: another 1.02–1.05×. Paired bench runs of the binaries before
+//!   and after, alternated: 44.1 / 30.8 / 33.6 against 59.9 / 41.6 / 61.4 M (global
+//!   17.7 / 13.8 / 18.7 against 22.7 / 17.6 / 25.0 M). Tried with it, not kept: a scan
+//!   capped at 8, 16 or 32 rows that hands the ray on to MarchExact's lanes from where
+//!   it stopped (0.87, 0.94, 0.97×); the refining traversal as a span scan (0.98×
+//!   tight, 1.01× global); the scan from the origin instead of its cell's free distance
+//!   (0.96–0.98×); one loop for every direction, without branches on it (about 10 %
+//!   slower per row than one loop per direction).
 
 pub mod bresenham;
 pub mod cddt;
@@ -231,6 +247,7 @@ pub mod frame;
 pub mod lut;
 pub mod march_exact;
 pub mod marching;
+mod span;
 
 pub use bresenham::Bresenham;
 pub use cddt::Cddt;

@@ -1,0 +1,336 @@
+//! Exact traversal by **row spans**: the cells a ray crosses in one grid row are a run
+//! of consecutive columns, so one unaligned 64-bit read of a row-major occupancy bitmap
+//! tests up to 56 of them at once.
+//!
+//! A ray whose direction is nearer the x axis (`|dx| ≥ |dy|`) crosses `|Δy|` rows over
+//! its length, at most 0.71 per cell of range (0.37 on average over headings), where the
+//! cell-by-cell traversal of Amanatides & Woo crosses `|Δx| + |Δy|` cell boundaries
+//! (1.27 per cell on average). In row `r` it covers the columns from where it enters the
+//! row to where it leaves it: `floor(x(r)) ..= floor(x(r ± 1))`, with
+//! `x(b) = o_x + (b − o_y)·dx/dy` the ray's x on the row boundary `y = b`. Each row's
+//! span depends on the row's index only, not on the row before, so the reads of
+//! successive rows do not wait on each other as a march's jumps do. A ray nearer the y
+//! axis is scanned the same way in the transposed (column-major) bitmap.
+//!
+//! The first blocking cell (col, row) of the first span that holds one is where the ray
+//! enters the blocking space; its distance is the slab entry
+//! `max((col + [dx < 0] − o_x)/dx, (row + [dy < 0] − o_y)/dy)`. The cells are those of
+//! the traversal of [`super::ExactCaster`], so the answer is the reference's up to float
+//! rounding, except for a ray exactly through a cell corner, where the tie rule can
+//! differ (probability zero for random rays).
+
+/// The bits a span read can use: 64 less the up to 7 of the byte offset.
+const SPAN_BITS: i64 = 56;
+
+/// The blocking cells of a grid as bitmaps, by rows and by columns.
+#[derive(Debug, Clone)]
+pub(crate) struct SpanBits {
+    /// Bit `row * width + col`, little-endian within bytes, with 8 bytes of padding.
+    by_rows: Vec<u8>,
+    /// Bit `col * height + row`.
+    by_cols: Vec<u8>,
+    width: usize,
+    height: usize,
+}
+
+impl SpanBits {
+    /// From the blocking flags of a `width` × `height` grid (row-major).
+    pub fn new(blocks: &[bool], width: usize, height: usize) -> Self {
+        let bytes = (width * height).div_ceil(8) + 8;
+        let (mut by_rows, mut by_cols) = (vec![0u8; bytes], vec![0u8; bytes]);
+        for row in 0..height {
+            for col in 0..width {
+                if blocks[row * width + col] {
+                    let (i, j) = (row * width + col, col * height + row);
+                    by_rows[i / 8] |= 1 << (i % 8);
+                    by_cols[j / 8] |= 1 << (j % 8);
+                }
+            }
+        }
+        Self {
+            by_rows,
+            by_cols,
+            width,
+            height,
+        }
+    }
+
+    pub fn heap_bytes(&self) -> usize {
+        self.by_rows.capacity() + self.by_cols.capacity()
+    }
+
+    /// Where the ray from `(ox, oy)` (cells, inside the grid) along the unit direction
+    /// `(dx, dy)` enters the first blocking cell from `t0` on (cells), or ∞ when it meets
+    /// none before `t_end`, which must not pass the grid's border. The cells before the
+    /// one at `t0` are not looked at.
+    #[inline]
+    pub fn cast(&self, ox: f64, oy: f64, dx: f64, dy: f64, t0: f64, t_end: f64) -> f64 {
+        // The rays nearer the y axis scan the transposed bitmap, x and y swapped.
+        let x_major = dx.abs() >= dy.abs();
+        let (bits, w, h) = if x_major {
+            (self.by_rows.as_slice(), self.width, self.height)
+        } else {
+            (self.by_cols.as_slice(), self.height, self.width)
+        };
+        let ray = if x_major {
+            [ox, oy, dx, dy]
+        } else {
+            [oy, ox, dy, dx]
+        };
+        scan(bits, w, h, ray, t0, t_end)
+    }
+}
+
+/// The span scan of a ray with `|dx| ≥ |dy|` over a bitmap of `w` × `h` cells (bit
+/// `y * w + x`).
+///
+/// The ray's x where it leaves each row advances by `dx/dy` per row, in 32.32 fixed
+/// point: an add and a shift per row give the span's far column. The fixed-point x is
+/// off by at most `2^-32` cells per row (and the increment is capped at 2^24 cells per
+/// row, which a ray in the grid never leaves within), so it changes the cells met only
+/// for a ray within that of a cell corner, where the float traversal's rounding decides
+/// as arbitrarily. The span's first cell in the direction of travel is its lowest or
+/// its highest bit.
+///
+/// A span end a rounding error past the ray's end or the grid's side reads one cell too
+/// many, at the span's far end: a blocking bit there is entered at or after `t_end`,
+/// which the entry test turns into "none", and any cell of the span before it is found
+/// first.
+#[inline(always)]
+fn scan(bits: &[u8], w: usize, h: usize, ray: [f64; 4], t0: f64, t_end: f64) -> f64 {
+    // One loop per direction, so that no branch on it runs per row.
+    match (ray[2] > 0.0, ray[3] > 0.0) {
+        (true, true) => scan_dir::<true, true>(bits, w, h, ray, t0, t_end),
+        (true, false) => scan_dir::<true, false>(bits, w, h, ray, t0, t_end),
+        (false, true) => scan_dir::<false, true>(bits, w, h, ray, t0, t_end),
+        (false, false) => scan_dir::<false, false>(bits, w, h, ray, t0, t_end),
+    }
+}
+
+/// [`scan`] of a ray heading towards increasing x (`FORWARD`) or decreasing, and
+/// increasing y (`UP`) or decreasing.
+#[inline(always)]
+fn scan_dir<const FORWARD: bool, const UP: bool>(
+    bits: &[u8],
+    w: usize,
+    h: usize,
+    [ox, oy, dx, dy]: [f64; 4],
+    t0: f64,
+    t_end: f64,
+) -> f64 {
+    const ONE: f64 = 4_294_967_296.0; // 2^32
+    if !(t0 < t_end) {
+        return f64::INFINITY;
+    }
+    let (w_max, h_max) = (w as i64 - 1, h as i64 - 1);
+    let cell = |v: f64, max: i64| (v as i64).clamp(0, max);
+    let (sx, sy) = (ox + t0 * dx, oy + t0 * dy);
+    let (ex, ey) = (ox + t_end * dx, oy + t_end * dy);
+    let (row0, row1) = (cell(sy, h_max), cell(ey, h_max));
+    let up_f = if UP { 1.0 } else { 0.0 };
+    let rows = (row1 - row0).abs();
+    let (ca0, c_end) = (cell(sx, w_max), cell(ex, w_max));
+    // x (fixed point) where the ray leaves the first row, and its change per row.
+    let dxdy = (dx / dy).clamp(-16_777_216.0, 16_777_216.0);
+    let xb0 = ox + (row0 as f64 + up_f - oy) * dxdy;
+    let mut xf = (xb0.clamp(-1.0, w as f64 + 1.0) * ONE) as i64;
+    let step_f = ((if UP { dxdy } else { -dxdy }) * ONE) as i64;
+    let row_step: i64 = if UP { 1 } else { -1 };
+    let w_step = row_step * w as i64;
+    let mut base = row0 * w as i64;
+    let mut ca = ca0;
+    let mut r = 0;
+    let (col, row) = loop {
+        // The span's far column: where the ray leaves the row, or its end in the last.
+        let cb = if r == rows { c_end } else { xf >> 32 };
+        let (lo, hi) = if FORWARD { (ca, cb) } else { (cb, ca) };
+        let found = if hi - lo < SPAN_BITS {
+            let b = read_bits(bits, base + lo, hi - lo + 1);
+            (b != 0).then(|| {
+                if FORWARD {
+                    lo + i64::from(b.trailing_zeros())
+                } else {
+                    lo + 63 - i64::from(b.leading_zeros())
+                }
+            })
+        } else {
+            first_in_span(bits, base, lo, hi, FORWARD)
+        };
+        if let Some(col) = found {
+            break (col, row0 + r * row_step);
+        }
+        if r == rows {
+            return f64::INFINITY;
+        }
+        ca = cb;
+        xf += step_f;
+        base += w_step;
+        r += 1;
+    };
+    // The slab entry of the cell: its near side in x, and in y (a ray along the rows is
+    // inside its row's slab throughout).
+    let near_x = col as f64 + if FORWARD { 0.0 } else { 1.0 };
+    let near_y = row as f64 + 1.0 - up_f;
+    let tx = (near_x - ox) / dx;
+    let ty = if dy != 0.0 {
+        (near_y - oy) / dy
+    } else {
+        f64::NEG_INFINITY
+    };
+    let t = tx.max(ty).max(t0);
+    if t < t_end { t } else { f64::INFINITY }
+}
+
+/// The first blocking column of `lo..=hi` in the row whose bits start at `base`, in the
+/// direction of travel (`forward`: increasing columns).
+#[inline(always)]
+fn first_in_span(bits: &[u8], base: i64, lo: i64, hi: i64, forward: bool) -> Option<i64> {
+    if hi < lo {
+        return None;
+    }
+    if forward {
+        let mut start = lo;
+        while start <= hi {
+            let n = (hi - start + 1).min(SPAN_BITS);
+            let w = read_bits(bits, base + start, n);
+            if w != 0 {
+                return Some(start + i64::from(w.trailing_zeros()));
+            }
+            start += n;
+        }
+    } else {
+        let mut end = hi;
+        while end >= lo {
+            let n = (end - lo + 1).min(SPAN_BITS);
+            let start = end - n + 1;
+            let w = read_bits(bits, base + start, n);
+            if w != 0 {
+                return Some(start + 63 - i64::from(w.leading_zeros()));
+            }
+            end = start - 1;
+        }
+    }
+    None
+}
+
+/// `n` (≤ [`SPAN_BITS`]) bits from bit index `i` on, bit 0 first.
+#[inline(always)]
+fn read_bits(bits: &[u8], i: i64, n: i64) -> u64 {
+    let byte = (i >> 3) as usize;
+    let word = match bits.get(byte..byte + 8) {
+        Some(b) => u64::from_le_bytes(b.try_into().unwrap_or([0; 8])),
+        None => 0,
+    };
+    (word >> (i & 7)) & ((1u64 << n) - 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::raycast::cells::{Dda, PaddedCells, Walk, walk};
+    use crate::raycast::frame::Ray;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+
+    /// Random blocking cells, `density` of them, on a `w` × `h` grid.
+    fn random_grid(w: usize, h: usize, density: f64, seed: u64) -> Vec<bool> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        (0..w * h).map(|_| rng.random::<f64>() < density).collect()
+    }
+
+    /// Casts rays from random free points at the given headings (and max ranges up to
+    /// `max_range`), from the origin and from a random point before the traversal's
+    /// hit: the span scan must find the traversal's entry. Returns the rays checked.
+    fn check(blocks: &[bool], w: usize, h: usize, angles: &[f64], max_range: f64) -> usize {
+        let spans = SpanBits::new(blocks, w, h);
+        let cells = PaddedCells::new(blocks, w, h, false);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(w as u64 * 31 + h as u64);
+        let mut checked = 0;
+        for &a in angles {
+            let (ox, oy) = (
+                rng.random::<f64>() * w as f64,
+                rng.random::<f64>() * h as f64,
+            );
+            if blocks[oy as usize * w + ox as usize] {
+                continue;
+            }
+            let ray = Ray {
+                ox,
+                oy,
+                dx: a.cos(),
+                dy: a.sin(),
+                angle: a,
+            };
+            let max = rng.random::<f64>() * max_range;
+            let d = Dda::new(&ray, cells.stride, w as f64, h as f64, max);
+            let want = match walk(&cells.bytes, cells.stride, &d, 0.0, u32::MAX) {
+                Walk::Hit(t) => t,
+                _ => f64::INFINITY,
+            };
+            // From the origin, and from part of the way to the hit (free up to there).
+            let t0 = rng.random::<f64>() * want.min(d.t_end);
+            for t0 in [0.0, t0] {
+                let got = spans.cast(ox, oy, ray.dx, ray.dy, t0, d.t_end);
+                assert!(
+                    got == want || (got - want).abs() < 1e-9,
+                    "ray {ray:?} max {max} from {t0}: span {got}, traversal {want}"
+                );
+            }
+            checked += 1;
+        }
+        checked
+    }
+
+    #[test]
+    fn span_scan_equals_the_traversal_on_random_rays() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+        let angles: Vec<f64> = (0..20_000).map(|_| rng.random::<f64>() * TAU).collect();
+        let blocks = random_grid(150, 97, 0.02, 1);
+        assert!(check(&blocks, 150, 97, &angles, 300.0) > 19_000);
+    }
+
+    /// Rays along the axes and the diagonals, a hair off them, and shallow enough that a
+    /// row's span is longer than one read, on a sparse grid, both ways.
+    #[test]
+    fn span_scan_equals_the_traversal_on_axes_and_long_spans() {
+        let mut angles = Vec::new();
+        for k in 0..8 {
+            let base = k as f64 * FRAC_PI_4;
+            for off in [
+                0.0, 1e-12, -1e-12, 1e-7, -1e-7, 0.004, -0.004, 0.011, -0.011,
+            ] {
+                for _ in 0..40 {
+                    angles.push((base + off).rem_euclid(TAU));
+                }
+            }
+        }
+        angles.extend([0.0, FRAC_PI_2, PI, 3.0 * FRAC_PI_2].repeat(100));
+        let blocks = random_grid(400, 360, 0.0005, 2);
+        assert!(check(&blocks, 400, 360, &angles, 800.0) > angles.len() * 99 / 100);
+        // A denser grid, where the hits come within a few spans.
+        let blocks = random_grid(400, 360, 0.004, 3);
+        assert!(check(&blocks, 400, 360, &angles, 800.0) > angles.len() * 99 / 100);
+    }
+
+    /// An empty grid: every ray reaches its end, the grid's border included.
+    #[test]
+    fn span_scan_meets_nothing_in_an_empty_grid() {
+        let (w, h) = (64usize, 200usize);
+        let spans = SpanBits::new(&vec![false; w * h], w, h);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(4);
+        for _ in 0..5_000 {
+            let a = rng.random::<f64>() * TAU;
+            let (ox, oy) = (rng.random::<f64>() * 64.0, rng.random::<f64>() * 200.0);
+            let ray = Ray {
+                ox,
+                oy,
+                dx: a.cos(),
+                dy: a.sin(),
+                angle: a,
+            };
+            let end = Dda::new(&ray, w + 2, w as f64, h as f64, 1e6).t_end;
+            assert_eq!(spans.cast(ox, oy, ray.dx, ray.dy, 0.0, end), f64::INFINITY);
+        }
+    }
+}
