@@ -117,8 +117,8 @@
 //! - Memory: 2·B bytes per tabled block (blocks holding a cell within
 //!   [`TABLE_MARGIN_M`] of the enclosed free space, where particles are) + 1 byte
 //!   per block for its representative point + 1 byte per cell (padded blocking flags) +
-//!   3 bits per cell (bitmaps: one for the confirmations, and the span scan's by rows
-//!   and by columns) + the [`super::MarchExact`] (1 byte per cell). The block
+//!   2 bits per cell (the blocking cells by rows, for the confirmations and the span
+//!   scans, and by columns) + the [`super::MarchExact`] (1 byte per cell). The block
 //!   side is the smallest power of
 //!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then
 //!   the bins rise, up to [`FINE_BINS`], as far as the budget holds them at that side,
@@ -226,8 +226,7 @@ pub struct Facet {
     exact: MarchExact,
     /// Blocking flags with a one-cell border, for the short exact traversal.
     cells: PaddedCells,
-    /// The blocking cells as bits (row-major), for the confirmation reads.
-    bits: Vec<u64>,
+    /// The blocking cells as bits, for the confirmation reads and the exact casts.
     spans: SpanBits,
     rows: RankBits,
     /// `table[row * bins + k]`: range from the block's point along edge k, in
@@ -353,10 +352,6 @@ impl Facet {
         let slope_per_cell = SLOPE_TOL * TAU / bins as f64;
         let reach_cells = reach_cells(max_cells, slope_per_cell);
         let unit_cells = reach_cells / f64::from(RANGE_NONE - 1);
-        let mut bits = vec![0u64; (w * h).div_ceil(64)];
-        for (i, _) in b.blocks.iter().enumerate().filter(|&(_, &x)| x) {
-            bits[i / 64] |= 1 << (i % 64);
-        }
         let mids: Vec<(f64, f64)> = (0..bins)
             .map(|k| {
                 let (sin, cos) = ((k as f64 + 0.5) * TAU / bins as f64).sin_cos();
@@ -412,7 +407,7 @@ impl Facet {
                     let (r0, r1) = (f64::from(c0) * unit_cells, f64::from(c1) * unit_cells);
                     let h0 = (ox + r0 * edges[k].0, oy + r0 * edges[k].1);
                     let h1 = (ox + r1 * edges[k1].0, oy + r1 * edges[k1].1);
-                    if facet_trusted(&bits, &frame, h0, h1, mids[k], d_max) {
+                    if facet_trusted(&spans, &frame, h0, h1, mids[k], d_max) {
                         out[k] |= 1;
                     }
                 }
@@ -421,7 +416,6 @@ impl Facet {
             frame,
             exact,
             cells,
-            bits,
             spans,
             rows,
             table,
@@ -860,7 +854,7 @@ impl Facet {
         let (c0, c1) = (col.saturating_sub(r), (col + r + 1).min(self.frame.width));
         for j in row.saturating_sub(r)..(row + r + 1).min(self.frame.height) {
             // The window's part of row j (2r + 1 bits, from one or two words), run by run.
-            let mut set = bit_range(&self.bits, j * self.frame.width + c0, c1 - c0);
+            let mut set = self.spans.row_bits(j, c0, c1 - c0);
             while set != 0 && near.n < NEAR_MAX {
                 let start = set.trailing_zeros();
                 let len = (!(set >> start)).trailing_zeros();
@@ -888,7 +882,7 @@ impl Facet {
     /// Whether the cell under a grid-frame point blocks, `None` outside the grid.
     #[inline(always)]
     fn blocking_at(&self, x: f64, y: f64) -> Option<bool> {
-        blocking_bit(&self.bits, &self.frame, x, y)
+        blocking_bit(&self.spans, &self.frame, x, y)
     }
 
     /// What the wedge with table entries `c0` (at bin edge k0) and `c1` (edge k0 + 1) says
@@ -980,8 +974,7 @@ impl Facet {
         let (ax, ay) = (ray.ox + after * ray.dx, ray.oy + after * ray.dy);
         if before >= 0.0 && self.frame.contains(ax, ay) {
             let (bx, by) = (ray.ox + before * ray.dx, ray.oy + before * ray.dy);
-            let w = self.frame.width;
-            if !bit_at(&self.bits, w, bx, by) && bit_at(&self.bits, w, ax, ay) {
+            if !self.spans.blocks_at(bx, by) && self.spans.blocks_at(ax, ay) {
                 return Some(t);
             }
         }
@@ -1015,34 +1008,10 @@ fn small_cos_sin(d: f32) -> (f32, f32) {
     (cos, sin)
 }
 
-/// Bits `start .. start + len` (len < 64) of a bitmap, as the low bits of a word (0
-/// past its end).
+/// Whether the cell under a grid-frame point blocks, `None` outside the grid.
 #[inline(always)]
-fn bit_range(bits: &[u64], start: usize, len: usize) -> u64 {
-    let (w, s) = (start / 64, start % 64);
-    let lo = bits.get(w).map_or(0, |&b| b >> s);
-    let hi = match (s, bits.get(w + 1)) {
-        (0, _) | (_, None) => 0,
-        (_, Some(&b)) => b << (64 - s),
-    };
-    (lo | hi) & ((1u64 << len) - 1)
-}
-
-/// Whether the cell under a grid-frame point blocks in a row-major bitmap, `None` outside
-/// the grid.
-#[inline(always)]
-fn blocking_bit(bits: &[u64], frame: &GridFrame, x: f64, y: f64) -> Option<bool> {
-    frame
-        .contains(x, y)
-        .then(|| bit_at(bits, frame.width, x, y))
-}
-
-/// The bit of the cell under a grid-frame point inside the grid (`width` cells wide)
-/// in a row-major bitmap.
-#[inline(always)]
-fn bit_at(bits: &[u64], width: usize, x: f64, y: f64) -> bool {
-    let i = y as usize * width + x as usize;
-    bits.get(i / 64).is_some_and(|b| b >> (i % 64) & 1 == 1)
+fn blocking_bit(spans: &SpanBits, frame: &GridFrame, x: f64, y: f64) -> Option<bool> {
+    frame.contains(x, y).then(|| spans.blocks_at(x, y))
 }
 
 /// Whether the facet from wall point `h0` to `h1` is a straight boundary for every ray
@@ -1054,7 +1023,7 @@ fn bit_at(bits: &[u64], width: usize, x: f64, y: f64) -> bool {
 /// within about [`TRUST_CELLS`] of the facet intersection, and the query needs no grid
 /// reads.
 fn facet_trusted(
-    bits: &[u64],
+    spans: &SpanBits,
     frame: &GridFrame,
     h0: (f64, f64),
     h1: (f64, f64),
@@ -1093,14 +1062,9 @@ fn facet_trusted(
     if !ends_inside {
         return false;
     }
-    let w = frame.width;
-    let blocks = |x: f64, y: f64| {
-        let i = y as usize * w + x as usize;
-        bits.get(i / 64).is_some_and(|b| b >> (i % 64) & 1 == 1)
-    };
     let straight = |j: usize| {
         let (x, y) = sample(j);
-        !blocks(x - ox, y - oy) && blocks(x + ox, y + oy)
+        !spans.blocks_at(x - ox, y - oy) && spans.blocks_at(x + ox, y + oy)
     };
     // The ends first: where the wall ends or turns within the stretch, it fails soonest.
     straight(0) && straight(steps) && (1..steps).all(straight)
@@ -1116,7 +1080,6 @@ impl RayCast for Facet {
     fn heap_bytes(&self) -> usize {
         self.exact.heap_bytes()
             + self.cells.heap_bytes()
-            + self.bits.capacity() * 8
             + self.spans.heap_bytes()
             + self.rows.heap_bytes()
             + self.table.capacity() * 2
@@ -1138,26 +1101,15 @@ mod tests {
 
     /// A 60 × 40 grid at 0.05 m with a wall in columns 40–42, a notch (one free cell)
     /// cut into its face at row 20 when asked for.
-    fn wall(notch: bool) -> (Vec<u64>, GridFrame) {
+    fn wall(notch: bool) -> (SpanBits, GridFrame) {
         let g = GridGeometry::new(60, 40, 0.05, Pose2::IDENTITY).unwrap();
-        let grid = OccupancyGrid::from_fn(g, |c| {
-            let in_wall = (40..43).contains(&c.col) && !(notch && c.col == 40 && c.row == 20);
-            if in_wall {
-                CellState::Occupied
-            } else {
-                CellState::Free
-            }
-        });
-        let mut bits = vec![0u64; (60 * 40usize).div_ceil(64)];
-        for (i, _) in grid
-            .cells()
-            .iter()
-            .enumerate()
-            .filter(|&(_, &c)| c == CellState::Occupied)
-        {
-            bits[i / 64] |= 1 << (i % 64);
-        }
-        (bits, GridFrame::new(&g, 10.0))
+        let blocks: Vec<bool> = (0..60 * 40)
+            .map(|i| {
+                let (col, row) = (i % 60, i / 60);
+                (40..43).contains(&col) && !(notch && col == 40 && row == 20)
+            })
+            .collect();
+        (SpanBits::new(&blocks, 60, 40), GridFrame::new(&g, 10.0))
     }
 
     /// A facet on the wall's face (x = 40 cells) seen from x = 20, heading +x: trusted on
@@ -1246,17 +1198,6 @@ mod tests {
                 }
             })
             .collect()
-    }
-
-    /// A bitmap's bit ranges, within a word and across two, and at the end of the map.
-    #[test]
-    fn bit_ranges_read_across_words() {
-        let bits = [0b1011u64 << 60, 0b110];
-        assert_eq!(bit_range(&bits, 60, 4), 0b1011);
-        assert_eq!(bit_range(&bits, 62, 5), 0b11010);
-        assert_eq!(bit_range(&bits, 64, 3), 0b110);
-        assert_eq!(bit_range(&bits, 126, 5), 0);
-        assert_eq!(bit_range(&bits, 0, 7), 0);
     }
 
     /// Near a wall the block's point can miss what the origin's rays meet first (a speck

@@ -55,6 +55,22 @@ impl SpanBits {
         }
     }
 
+    /// Whether the cell under a point (cells, inside the grid) blocks.
+    #[inline(always)]
+    pub fn blocks_at(&self, x: f64, y: f64) -> bool {
+        let i = y as usize * self.width + x as usize;
+        self.by_rows
+            .get(i / 8)
+            .is_some_and(|b| b >> (i % 8) & 1 == 1)
+    }
+
+    /// The bits of cells `col .. col + len` of a row (`len` at most 56), column `col`'s
+    /// the lowest.
+    #[inline(always)]
+    pub fn row_bits(&self, row: usize, col: usize, len: usize) -> u64 {
+        read_bits(&self.by_rows, (row * self.width + col) as i64, len as i64)
+    }
+
     pub fn heap_bytes(&self) -> usize {
         self.by_rows.capacity() + self.by_cols.capacity()
     }
@@ -311,6 +327,27 @@ mod tests {
         // A denser grid, where the hits come within a few spans.
         let blocks = random_grid(400, 360, 0.004, 3);
         assert!(check(&blocks, 400, 360, &angles, 800.0) > angles.len() * 99 / 100);
+    }
+
+    /// A row's bits, within a byte, across bytes and at the end of the grid, and single
+    /// cells.
+    #[test]
+    fn row_bits_and_cells_read_the_grid() {
+        let (w, h) = (13usize, 5usize);
+        let blocks: Vec<bool> = (0..w * h).map(|i| i % 7 == 0 || i == w * h - 1).collect();
+        let spans = SpanBits::new(&blocks, w, h);
+        for row in 0..h {
+            for col in 0..w {
+                assert_eq!(
+                    spans.blocks_at(col as f64 + 0.5, row as f64 + 0.9),
+                    blocks[row * w + col]
+                );
+                let len = (w - col).min(7);
+                let want =
+                    (0..len).fold(0u64, |b, k| b | u64::from(blocks[row * w + col + k]) << k);
+                assert_eq!(spans.row_bits(row, col, len), want, "row {row} col {col}");
+            }
+        }
     }
 
     /// An empty grid: every ray reaches its end, the grid's border included.
