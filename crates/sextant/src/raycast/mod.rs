@@ -29,7 +29,9 @@
 //!
 //! # The fast exact backend: designs measured
 //! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
-//! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. On the 2-core
+//! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. [`Facet`] with
+//! its exact casts by row spans (the last item below) gives 60.8 and 60.7 M in two runs
+//! of the acceptance script (peer PCDDT 22.7 and 21.2 M). Before them, on the 2-core
 //! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
@@ -37,9 +39,9 @@
 //! of the script that day, more loaded, 41.1 and 41.8 M; later runs, peer PCDDT at 18.9
 //! and 19.4 M, gave 41.8 M, rounds 39.7 / 44.3 / 41.8, build 1.76 s, and with the 1 m
 //! table margin 43.0 M, rounds 43.2 / 39.4 / 43.0, build 1.63 s, 39.4 MiB); alone on a
-//! calmer host the bench gave Facet 48.7–53.2 M. So the bar holds only when the host is
-//! calm. Before the three changes landed last (below) Facet gave 31.4 M in that script,
-//! and 30.1–38.3 M beside them in paired bench runs. Designs tried:
+//! calmer host the bench gave Facet 48.7–53.2 M: then the bar held only when the host
+//! was calm. Before the three changes landed then (below) Facet gave 31.4 M in that
+//! script, and 30.1–38.3 M beside them in paired bench runs. Designs tried:
 //! - Lanes (rotated occupancy bitmaps per heading bin, a word of 64 slots per read, exact
 //!   finish): exact, 12–13 M on an older host where MarchExact gave 9.4 M; its cost was the
 //!   per-ray instruction count, not memory.
@@ -235,7 +237,10 @@
 //!   it stopped (0.87, 0.94, 0.97×); the refining traversal as a span scan (0.98×
 //!   tight, 1.01× global); the scan from the origin instead of its cell's free distance
 //!   (0.96–0.98×); one loop for every direction, without branches on it (about 10 %
-//!   slower per row than one loop per direction).
+//!   slower per row than one loop per direction). The acceptance script then gave
+//!   Facet 60.8 M (rounds 60.8 / 63.5 / 59.2, peer PCDDT 22.7 M; build 1.46 s,
+//!   39.6 MiB, p95 0.11 / p99 0.24 cells) and, in a second run, 60.7 M (60.7 / 63.3 /
+//!   58.1, peer PCDDT 21.2 M; build 1.60 s).
 
 pub mod bresenham;
 pub mod cddt;
