@@ -241,6 +241,12 @@
 //!   Facet 60.8 M (rounds 60.8 / 63.5 / 59.2, peer PCDDT 22.7 M; build 1.46 s,
 //!   39.6 MiB, p95 0.11 / p99 0.24 cells) and, in a second run, 60.7 M (60.7 / 63.3 /
 //!   58.1, peer PCDDT 21.2 M; build 1.60 s).
+//!   For [`MarchExact`] (the default) the scan does not pay in general (in-process
+//!   A/B, three clouds each, the same answers): cast alone from the origin cell's free
+//!   distance it gave 1.19–1.43× on the basement at 10 m, but 0.42–0.91× on Spielberg
+//!   and Monza at 30 m, whose long open rays are what the jumps do best; inside the
+//!   lanes, in place of the near-wall traversal (2, 4 or 8 rows, then jumping on),
+//!   0.72–1.04×.
 
 pub mod bresenham;
 pub mod cddt;
