@@ -853,7 +853,7 @@ impl Facet {
         let r = NEAR_RADIUS;
         let (c0, c1) = (col.saturating_sub(r), (col + r + 1).min(self.frame.width));
         for j in row.saturating_sub(r)..(row + r + 1).min(self.frame.height) {
-            // The window's part of row j (2r + 1 bits, from one or two words), run by run.
+            // The window's part of row j (2r + 1 bits, one read), run by run.
             let mut set = self.spans.row_bits(j, c0, c1 - c0);
             while set != 0 && near.n < NEAR_MAX {
                 let start = set.trailing_zeros();

@@ -22,6 +22,9 @@
 /// The bits a span read can use: 64 less the up to 7 of the byte offset.
 const SPAN_BITS: i64 = 56;
 
+/// The largest change of x per row the fixed-point scan steps by, cells (2^24).
+const STEP_MAX: f64 = 16_777_216.0;
+
 /// The blocking cells of a grid as bitmaps, by rows and by columns.
 #[derive(Debug, Clone)]
 pub(crate) struct SpanBits {
@@ -102,10 +105,9 @@ impl SpanBits {
 ///
 /// The ray's x where it leaves each row advances by `dx/dy` per row, in 32.32 fixed
 /// point: an add and a shift per row give the span's far column. The fixed-point x is
-/// off by at most `2^-32` cells per row (and the increment is capped at 2^24 cells per
-/// row, which a ray in the grid never leaves within), so it changes the cells met only
-/// for a ray within that of a cell corner, where the float traversal's rounding decides
-/// as arbitrarily. The span's first cell in the direction of travel is its lowest or
+/// off by at most `2^-32` cells per row, so it changes the cells met only for a ray
+/// within that of a cell corner, where the float traversal's rounding decides as
+/// arbitrarily. The span's first cell in the direction of travel is its lowest or
 /// its highest bit.
 ///
 /// A span end a rounding error past the ray's end or the grid's side reads one cell too
@@ -147,10 +149,13 @@ fn scan_dir<const FORWARD: bool, const UP: bool>(
     let rows = (row1 - row0).abs();
     let (ca0, c_end) = (cell(sx, w_max), cell(ex, w_max));
     // x (fixed point) where the ray leaves the first row, and its change per row.
-    let dxdy = (dx / dy).clamp(-16_777_216.0, 16_777_216.0);
+    // ±∞ for a ray along the rows, which stays in its row (`rows` is 0).
+    let dxdy = dx / dy;
     let xb0 = ox + (row0 as f64 + up_f - oy) * dxdy;
     let mut xf = (xb0.clamp(-1.0, w as f64 + 1.0) * ONE) as i64;
-    let step_f = ((if UP { dxdy } else { -dxdy }) * ONE) as i64;
+    // Capped, so that the sum cannot overflow: a ray that moves more than 2^24 cells in
+    // x per row crosses at most one row boundary on its way (two take a cell of y).
+    let step_f = ((if UP { dxdy } else { -dxdy }).clamp(-STEP_MAX, STEP_MAX) * ONE) as i64;
     let row_step: i64 = if UP { 1 } else { -1 };
     let w_step = row_step * w as i64;
     let mut base = row0 * w as i64;
@@ -348,6 +353,60 @@ mod tests {
                 assert_eq!(spans.row_bits(row, col, len), want, "row {row} col {col}");
             }
         }
+    }
+
+    /// Rays a hair off the rows (and the columns) from origins a hair below a row
+    /// boundary (column boundary): the one crossing they make lies far along the ray.
+    #[test]
+    fn span_scan_crosses_a_boundary_at_a_grazing_angle() {
+        let (w, h) = (300usize, 40usize);
+        let blocks = random_grid(w, h, 0.01, 5);
+        let spans = SpanBits::new(&blocks, w, h);
+        let cells = PaddedCells::new(&blocks, w, h, false);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(6);
+        let mut crossed = 0;
+        for _ in 0..4_000 {
+            let (row, col) = (rng.random_range(1..h - 1), rng.random_range(1..w - 1));
+            let gap = 10f64.powi(-rng.random_range(3..12));
+            let slope = gap * rng.random_range(0.01..0.5);
+            let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+            // Along the rows, towards the row boundary above; or along the columns.
+            let (ox, oy, a) = if rng.random::<bool>() {
+                (
+                    col as f64 + 0.5,
+                    row as f64 - gap,
+                    if sign > 0.0 { slope } else { PI - slope },
+                )
+            } else {
+                (
+                    col as f64 - gap,
+                    row as f64 + 0.5,
+                    FRAC_PI_2 + sign * (FRAC_PI_2 - slope),
+                )
+            };
+            if blocks[oy as usize * w + ox as usize] {
+                continue;
+            }
+            let ray = Ray {
+                ox,
+                oy,
+                dx: a.cos(),
+                dy: a.sin(),
+                angle: a,
+            };
+            let d = Dda::new(&ray, cells.stride, w as f64, h as f64, 1e6);
+            let want = match walk(&cells.bytes, cells.stride, &d, 0.0, u32::MAX) {
+                Walk::Hit(t) => t,
+                _ => f64::INFINITY,
+            };
+            let got = spans.cast(ox, oy, ray.dx, ray.dy, 0.0, d.t_end);
+            assert!(
+                got == want || (got - want).abs() < 1e-9,
+                "ray {ray:?}: span {got}, traversal {want}"
+            );
+            crossed += usize::from(gap < slope * d.t_end.min(want));
+        }
+        assert!(crossed > 500, "{crossed}");
     }
 
     /// An empty grid: every ray reaches its end, the grid's border included.
