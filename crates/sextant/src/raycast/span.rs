@@ -110,10 +110,10 @@ impl SpanBits {
 /// arbitrarily. The span's first cell in the direction of travel is its lowest or
 /// its highest bit.
 ///
-/// A span end a rounding error past the ray's end or the grid's side reads one cell too
-/// many, at the span's far end: a blocking bit there is entered at or after `t_end`,
-/// which the entry test turns into "none", and any cell of the span before it is found
-/// first.
+/// A span end a rounding error past the ray's end reads one cell too many, at the
+/// span's far end: a blocking bit there is entered at or after `t_end`, which the entry
+/// test turns into "none", and any cell of the span before it is found first. Span ends
+/// are clamped to the grid, so no read leaves its row.
 #[inline(always)]
 fn scan(bits: &[u8], w: usize, h: usize, ray: [f64; 4], t0: f64, t_end: f64) -> f64 {
     // One loop per direction, so that no branch on it runs per row.
@@ -163,7 +163,11 @@ fn scan_dir<const FORWARD: bool, const UP: bool>(
     let mut r = 0;
     let (col, row) = loop {
         // The span's far column: where the ray leaves the row, or its end in the last.
-        let cb = if r == rows { c_end } else { xf >> 32 };
+        let cb = if r == rows {
+            c_end
+        } else {
+            (xf >> 32).clamp(0, w_max)
+        };
         let (lo, hi) = if FORWARD { (ca, cb) } else { (cb, ca) };
         let found = if hi - lo < SPAN_BITS {
             let b = read_bits(bits, base + lo, hi - lo + 1);
