@@ -15,9 +15,9 @@
 //! The first blocking cell (col, row) of the first span that holds one is where the ray
 //! enters the blocking space; its distance is the slab entry
 //! `max((col + [dx < 0] − o_x)/dx, (row + [dy < 0] − o_y)/dy)`. The cells are those of
-//! the traversal of [`super::ExactCaster`], so the answer is the reference's up to float
-//! rounding, except for a ray exactly through a cell corner, where the tie rule can
-//! differ (probability zero for random rays).
+//! the traversal of [`super::ExactCaster`] (and of `cells::walk`), its tie rule at a cell
+//! corner and its row crossings, timed from the start point, included, so the answer is
+//! the reference's up to float rounding.
 
 /// The bits a span read can use: 64 less the up to 7 of the byte offset.
 const SPAN_BITS: i64 = 56;
@@ -96,7 +96,7 @@ impl SpanBits {
         } else {
             [oy, ox, dy, dx]
         };
-        scan(bits, w, h, ray, t0, t_end)
+        scan(bits, w, h, ray, t0, t_end, x_major)
     }
 }
 
@@ -104,10 +104,11 @@ impl SpanBits {
 /// `y * w + x`).
 ///
 /// The ray's x where it leaves each row advances by `dx/dy` per row, in 32.32 fixed
-/// point: an add and a shift per row give the span's far column. The fixed-point x is
-/// off by at most `2^-32` cells per row, so it changes the cells met only for a ray
-/// within that of a cell corner, where the float traversal's rounding decides as
-/// arbitrarily. The span's first cell in the direction of travel is its lowest or
+/// point: an add and a shift per row give the span's far column. The fixed-point x
+/// drifts by at most `2^-32` cells per row crossed (2·10⁻⁶ cells after 10⁴ rows), so it
+/// changes the cells met only for a ray within that of a cell corner, where the float
+/// traversal's rounding decides as arbitrarily. At an exact corner the scan follows
+/// the traversal's tie rule. The span's first cell in the direction of travel is its lowest or
 /// its highest bit.
 ///
 /// A span end a rounding error past the ray's end reads one cell too many, at the
@@ -115,13 +116,17 @@ impl SpanBits {
 /// test turns into "none", and any cell of the span before it is found first. Span ends
 /// are clamped to the grid, so no read leaves its row.
 #[inline(always)]
-fn scan(bits: &[u8], w: usize, h: usize, ray: [f64; 4], t0: f64, t_end: f64) -> f64 {
+fn scan(bits: &[u8], w: usize, h: usize, ray: [f64; 4], t0: f64, t_end: f64, x_major: bool) -> f64 {
+    // The traversal's tie rule at a cell corner (the row step first) is, in the
+    // transposed bitmap, the step along the scan's rows first.
+    let forward = ray[2] > 0.0;
+    let tie = i64::from(x_major == forward);
     // One loop per direction, so that no branch on it runs per row.
-    match (ray[2] > 0.0, ray[3] > 0.0) {
-        (true, true) => scan_dir::<true, true>(bits, w, h, ray, t0, t_end),
-        (true, false) => scan_dir::<true, false>(bits, w, h, ray, t0, t_end),
-        (false, true) => scan_dir::<false, true>(bits, w, h, ray, t0, t_end),
-        (false, false) => scan_dir::<false, false>(bits, w, h, ray, t0, t_end),
+    match (forward, ray[3] > 0.0) {
+        (true, true) => scan_dir::<true, true>(bits, w, h, ray, t0, t_end, tie),
+        (true, false) => scan_dir::<true, false>(bits, w, h, ray, t0, t_end, tie),
+        (false, true) => scan_dir::<false, true>(bits, w, h, ray, t0, t_end, tie),
+        (false, false) => scan_dir::<false, false>(bits, w, h, ray, t0, t_end, tie),
     }
 }
 
@@ -135,6 +140,7 @@ fn scan_dir<const FORWARD: bool, const UP: bool>(
     [ox, oy, dx, dy]: [f64; 4],
     t0: f64,
     t_end: f64,
+    tie: i64,
 ) -> f64 {
     const ONE: f64 = 4_294_967_296.0; // 2^32
     if !(t0 < t_end) {
@@ -142,31 +148,55 @@ fn scan_dir<const FORWARD: bool, const UP: bool>(
     }
     let (w_max, h_max) = (w as i64 - 1, h as i64 - 1);
     let cell = |v: f64, max: i64| (v as i64).clamp(0, max);
+    // Rows and crossings are taken from the start point, as the traversal takes them.
     let (sx, sy) = (ox + t0 * dx, oy + t0 * dy);
-    let (ex, ey) = (ox + t_end * dx, oy + t_end * dy);
-    let (row0, row1) = (cell(sy, h_max), cell(ey, h_max));
-    let up_f = if UP { 1.0 } else { 0.0 };
-    let rows = (row1 - row0).abs();
-    let (ca0, c_end) = (cell(sx, w_max), cell(ex, w_max));
-    // x (fixed point) where the ray leaves the first row, and its change per row.
-    // ±∞ for a ray along the rows, which stays in its row (`rows` is 0).
-    let dxdy = dx / dy;
-    let xb0 = ox + (row0 as f64 + up_f - oy) * dxdy;
-    let mut xf = (xb0.clamp(-1.0, w as f64 + 1.0) * ONE) as i64;
+    let row0 = cell(sy, h_max);
+    let (ca0, c_end) = (cell(sx, w_max), cell(ox + t_end * dx, w_max));
+    // The y from the start point to the boundary it leaves its row by, and the rows it
+    // crosses: boundaries k = 0, 1, … reached before `t_end`, at `t0 + (dist0 + k)/|dy|`
+    // (none for a ray along the rows, `dy` 0), and never out of the grid.
+    let dist0 = if UP {
+        (row0 + 1) as f64 - sy
+    } else {
+        sy - row0 as f64
+    };
+    let ahead = (t_end - t0) * dy.abs() - dist0;
+    let room = if UP { h_max - row0 } else { row0 };
+    let rows = if ahead > 0.0 {
+        (ahead.ceil() as i64).min(room)
+    } else {
+        0
+    };
+    // x (fixed point) where the ray leaves the first row, and its change per row. The
+    // x change per row is infinite for a ray along the rows, which crosses none.
+    let dxdy = (dx / dy).abs();
+    let sign = if FORWARD { 1.0 } else { -1.0 };
+    let xb0 = sx + sign * dist0 * dxdy;
+    let xf0 = (xb0.clamp(-1.0, w as f64 + 1.0) * ONE) as i64;
+    // Never behind the start cell (at a corner the tie rule would put it one back); the
+    // later rows' ends only move on from there.
+    let mut xf = if FORWARD {
+        xf0.max((ca0 << 32) + tie)
+    } else {
+        xf0.min(((ca0 + 1) << 32) - 1 + tie)
+    };
     // Capped, so that the sum cannot overflow: a ray that moves more than 2^24 cells in
     // x per row crosses at most one row boundary on its way (two take a cell of y).
-    let step_f = ((if UP { dxdy } else { -dxdy }).clamp(-STEP_MAX, STEP_MAX) * ONE) as i64;
+    let step_f = (sign * dxdy.min(STEP_MAX) * ONE) as i64;
     let row_step: i64 = if UP { 1 } else { -1 };
     let w_step = row_step * w as i64;
     let mut base = row0 * w as i64;
     let mut ca = ca0;
     let mut r = 0;
     let (col, row) = loop {
-        // The span's far column: where the ray leaves the row, or its end in the last.
-        let cb = if r == rows {
-            c_end
-        } else {
-            (xf >> 32).clamp(0, w_max)
+        // The span's far column: where the ray leaves the row (at a corner, before it
+        // when the traversal's tie rule steps the row first: `tie`), inside the grid; or
+        // its end in the last row, never behind where it entered that row.
+        let cb = match (r == rows, FORWARD) {
+            (true, true) => c_end.max(ca),
+            (true, false) => c_end.min(ca),
+            (false, true) => ((xf - tie) >> 32).min(w_max),
+            (false, false) => ((xf - tie) >> 32).max(0),
         };
         let (lo, hi) = if FORWARD { (ca, cb) } else { (cb, ca) };
         let found = if hi - lo < SPAN_BITS {
@@ -195,7 +225,7 @@ fn scan_dir<const FORWARD: bool, const UP: bool>(
     // The slab entry of the cell: its near side in x, and in y (a ray along the rows is
     // inside its row's slab throughout).
     let near_x = col as f64 + if FORWARD { 0.0 } else { 1.0 };
-    let near_y = row as f64 + 1.0 - up_f;
+    let near_y = row as f64 + if UP { 0.0 } else { 1.0 };
     let tx = (near_x - ox) / dx;
     let ty = if dy != 0.0 {
         (near_y - oy) / dy
@@ -241,11 +271,10 @@ fn first_in_span(bits: &[u8], base: i64, lo: i64, hi: i64, forward: bool) -> Opt
 /// `n` (≤ [`SPAN_BITS`]) bits from bit index `i` on, bit 0 first.
 #[inline(always)]
 fn read_bits(bits: &[u8], i: i64, n: i64) -> u64 {
-    let byte = (i >> 3) as usize;
-    let word = match bits.get(byte..byte + 8) {
-        Some(b) => u64::from_le_bytes(b.try_into().unwrap_or([0; 8])),
-        None => 0,
-    };
+    let word = usize::try_from(i >> 3)
+        .ok()
+        .and_then(|byte| bits.get(byte..)?.first_chunk::<8>())
+        .map_or(0, |b| u64::from_le_bytes(*b));
     (word >> (i & 7)) & ((1u64 << n) - 1)
 }
 
@@ -411,6 +440,104 @@ mod tests {
             crossed += usize::from(gap < slope * d.t_end.min(want));
         }
         assert!(crossed > 500, "{crossed}");
+    }
+
+    /// The traversal's answer for one ray over `blocks`, and the span scan's from `t0`.
+    fn both(blocks: &[bool], w: usize, h: usize, ray: Ray, t0: f64, max: f64) -> (f64, f64) {
+        let cells = PaddedCells::new(blocks, w, h, false);
+        let d = Dda::new(&ray, cells.stride, w as f64, h as f64, max);
+        let want = match walk(&cells.bytes, cells.stride, &d, t0, u32::MAX) {
+            Walk::Hit(t) => t,
+            _ => f64::INFINITY,
+        };
+        let got = SpanBits::new(blocks, w, h).cast(ray.ox, ray.oy, ray.dx, ray.dy, t0, d.t_end);
+        (got, want)
+    }
+
+    /// Rays along the rows as `sin(π)` makes them (`dy` ±1.2·10⁻¹⁶), from origins on or
+    /// an ulp off a row boundary: the row crossings are the traversal's, taken by time
+    /// from the start point, whether the end falls before or after them.
+    #[test]
+    fn span_scan_crosses_rows_where_the_traversal_does() {
+        let tiny = 1.2246467991473532e-16;
+        let one_wall = |w: usize, h: usize, col: usize, row: usize| {
+            let mut b = vec![false; w * h];
+            b[row * w + col] = true;
+            b
+        };
+        let ray = |ox: f64, oy: f64, dx: f64, dy: f64| Ray {
+            ox,
+            oy,
+            dx,
+            dy,
+            angle: dy.atan2(dx),
+        };
+        // Heading down from a row boundary: the traversal crosses into the row below at
+        // once and meets the wall there.
+        let blocks = one_wall(400, 1100, 100, 1023);
+        let (got, want) = both(&blocks, 400, 1100, ray(0.5, 1024.0, 1.0, -tiny), 0.0, 1e6);
+        assert_eq!((got, want), (99.5, 99.5));
+        // Heading up from an ulp below a boundary it reaches only after its end: no
+        // crossing, nothing met.
+        let blocks = vec![false; 2000 * 1100];
+        let (got, want) = both(
+            &blocks,
+            2000,
+            1100,
+            ray(10.5, 1024.0 - 1.2e-13, 1.0, tiny),
+            0.0,
+            700.0,
+        );
+        assert_eq!((got, want), (f64::INFINITY, f64::INFINITY));
+        // From t0 > 0, whose point rounds onto the boundary below the origin's row: the
+        // wall in the origin's row lies behind the crossing.
+        let blocks = one_wall(100, 20, 30, 8);
+        let oy = 8.000000000000002;
+        let (got, want) = both(&blocks, 100, 20, ray(0.5, oy, 1.0, -tiny), 17.0, 1e6);
+        assert_eq!((got, want), (f64::INFINITY, f64::INFINITY));
+        // Backwards along the rows, the same three ways.
+        let blocks = one_wall(400, 1100, 299, 1023);
+        let (got, want) = both(
+            &blocks,
+            400,
+            1100,
+            ray(399.5, 1024.0, -1.0, -tiny),
+            0.0,
+            1e6,
+        );
+        assert_eq!((got, want), (99.5, 99.5));
+    }
+
+    /// Rays through cell corners exactly (|dx| = |dy|, origins at cell centres): at each
+    /// corner the scan takes the cells the traversal's tie rule takes, both ways.
+    #[test]
+    fn span_scan_follows_the_tie_rule_at_corners() {
+        let (w, h) = (60usize, 50usize);
+        let blocks = random_grid(w, h, 0.05, 9);
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let mut met = 0;
+        for (col, row) in [(5, 5), (30, 25), (50, 40), (10, 44)] {
+            if blocks[row * w + col] {
+                continue;
+            }
+            for (dx, dy) in [(c, c), (-c, c), (c, -c), (-c, -c)] {
+                let ray = Ray {
+                    ox: col as f64 + 0.5,
+                    oy: row as f64 + 0.5,
+                    dx,
+                    dy,
+                    angle: dy.atan2(dx),
+                };
+                let (got, want) = both(&blocks, w, h, ray, 0.0, 1e6);
+                // The same cell, its entry up to the rounding of the two ways to it.
+                assert!(
+                    got == want || (got - want).abs() < 1e-9,
+                    "from ({col}, {row}) along ({dx}, {dy}): span {got}, traversal {want}"
+                );
+                met += usize::from(want.is_finite());
+            }
+        }
+        assert!(met > 8, "{met}");
     }
 
     /// An empty grid: every ray reaches its end, the grid's border included.
