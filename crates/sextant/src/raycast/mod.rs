@@ -30,8 +30,10 @@
 //! # The fast exact backend: designs measured
 //! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
 //! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. [`Facet`] with
-//! its exact casts by row spans (the last item below) gives 60.8 and 60.7 M in two runs
-//! of the acceptance script (peer PCDDT 22.7 and 21.2 M). Before them, on the 2-core
+//! its exact casts by row spans (the last item below) gives 53.9–60.8 M in three runs
+//! of the acceptance script (peer PCDDT 17.7–22.7 M), and 35.9 M in a fourth at a
+//! moment when the peer's PCDDT fell to 14.8 M: 2.4–3.0× the peer's PCDDT in each,
+//! where the bar is 2.27× the issue's figure for it. Before them, on the 2-core
 //! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
@@ -240,7 +242,10 @@
 //!   slower per row than one loop per direction). The acceptance script then gave
 //!   Facet 60.8 M (rounds 60.8 / 63.5 / 59.2, peer PCDDT 22.7 M; build 1.46 s,
 //!   39.6 MiB, p95 0.11 / p99 0.24 cells) and, in a second run, 60.7 M (60.7 / 63.3 /
-//!   58.1, peer PCDDT 21.2 M; build 1.60 s).
+//!   58.1, peer PCDDT 21.2 M; build 1.60 s). After the span scan's edge-case fixes
+//!   (the same answers, 0.99–1.01× in-process), on a host loaded enough that the
+//!   peer's figures fell by a fifth to a third: 53.9 M (peer PCDDT 17.7 M, build
+//!   1.85 s) and 35.9 M (peer PCDDT 14.8 M, build 2.10 s, over the 2 s bar).
 //!   For [`MarchExact`] (the default) the scan does not pay in general (in-process
 //!   A/B, three clouds each, the same answers): cast alone from the origin cell's free
 //!   distance it gave 1.19–1.43× on the basement at 10 m, but 0.42–0.91× on Spielberg
