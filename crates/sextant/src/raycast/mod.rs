@@ -32,7 +32,7 @@
 //! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. [`Facet`] with
 //! its exact casts by row spans (the last item below) gives 53.9–60.8 M in three runs
 //! of the acceptance script (peer PCDDT 17.7–22.7 M), and 35.9 M in a fourth at a
-//! moment when the peer's PCDDT fell to 14.8 M: 2.4–3.0× the peer's PCDDT in each,
+//! moment when the peer's PCDDT fell to 14.8 M: 2.4–3.1× the peer's PCDDT in each,
 //! where the bar is 2.27× the figure for it. Before them, on the 2-core
 //! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
