@@ -293,6 +293,34 @@ mod tests {
         (0..w * h).map(|_| rng.random::<f64>() < density).collect()
     }
 
+    /// A ray from `(ox, oy)` at heading `a`.
+    fn ray_at(ox: f64, oy: f64, a: f64) -> Ray {
+        Ray {
+            ox,
+            oy,
+            dx: a.cos(),
+            dy: a.sin(),
+            angle: a,
+        }
+    }
+
+    /// The traversal's entry along `ray` from `t0` (∞: none), and the ray's end at `max`
+    /// or the grid's border.
+    fn traversal(
+        cells: &PaddedCells,
+        (w, h): (usize, usize),
+        ray: &Ray,
+        t0: f64,
+        max: f64,
+    ) -> (f64, f64) {
+        let d = Dda::new(ray, cells.stride, w as f64, h as f64, max);
+        let hit = match walk(&cells.bytes, cells.stride, &d, t0, u32::MAX) {
+            Walk::Hit(t) => t,
+            _ => f64::INFINITY,
+        };
+        (hit, d.t_end)
+    }
+
     /// Casts rays from random free points at the given headings (and max ranges up to
     /// `max_range`), from the origin and from a random point before the traversal's
     /// hit: the span scan must find the traversal's entry. Returns the rays checked.
@@ -309,23 +337,13 @@ mod tests {
             if blocks[oy as usize * w + ox as usize] {
                 continue;
             }
-            let ray = Ray {
-                ox,
-                oy,
-                dx: a.cos(),
-                dy: a.sin(),
-                angle: a,
-            };
+            let ray = ray_at(ox, oy, a);
             let max = rng.random::<f64>() * max_range;
-            let d = Dda::new(&ray, cells.stride, w as f64, h as f64, max);
-            let want = match walk(&cells.bytes, cells.stride, &d, 0.0, u32::MAX) {
-                Walk::Hit(t) => t,
-                _ => f64::INFINITY,
-            };
+            let (want, t_end) = traversal(&cells, (w, h), &ray, 0.0, max);
             // From the origin, and from part of the way to the hit (free up to there).
-            let t0 = rng.random::<f64>() * want.min(d.t_end);
+            let t0 = rng.random::<f64>() * want.min(t_end);
             for t0 in [0.0, t0] {
-                let got = spans.cast(ox, oy, ray.dx, ray.dy, t0, d.t_end);
+                let got = spans.cast(ox, oy, ray.dx, ray.dy, t0, t_end);
                 assert!(
                     got == want || (got - want).abs() < 1e-9,
                     "ray {ray:?} max {max} from {t0}: span {got}, traversal {want}"
@@ -420,24 +438,14 @@ mod tests {
             if blocks[oy as usize * w + ox as usize] {
                 continue;
             }
-            let ray = Ray {
-                ox,
-                oy,
-                dx: a.cos(),
-                dy: a.sin(),
-                angle: a,
-            };
-            let d = Dda::new(&ray, cells.stride, w as f64, h as f64, 1e6);
-            let want = match walk(&cells.bytes, cells.stride, &d, 0.0, u32::MAX) {
-                Walk::Hit(t) => t,
-                _ => f64::INFINITY,
-            };
-            let got = spans.cast(ox, oy, ray.dx, ray.dy, 0.0, d.t_end);
+            let ray = ray_at(ox, oy, a);
+            let (want, t_end) = traversal(&cells, (w, h), &ray, 0.0, 1e6);
+            let got = spans.cast(ox, oy, ray.dx, ray.dy, 0.0, t_end);
             assert!(
                 got == want || (got - want).abs() < 1e-9,
                 "ray {ray:?}: span {got}, traversal {want}"
             );
-            crossed += usize::from(gap < slope * d.t_end.min(want));
+            crossed += usize::from(gap < slope * t_end.min(want));
         }
         assert!(crossed > 500, "{crossed}");
     }
@@ -445,12 +453,8 @@ mod tests {
     /// The traversal's answer for one ray over `blocks`, and the span scan's from `t0`.
     fn both(blocks: &[bool], w: usize, h: usize, ray: Ray, t0: f64, max: f64) -> (f64, f64) {
         let cells = PaddedCells::new(blocks, w, h, false);
-        let d = Dda::new(&ray, cells.stride, w as f64, h as f64, max);
-        let want = match walk(&cells.bytes, cells.stride, &d, t0, u32::MAX) {
-            Walk::Hit(t) => t,
-            _ => f64::INFINITY,
-        };
-        let got = SpanBits::new(blocks, w, h).cast(ray.ox, ray.oy, ray.dx, ray.dy, t0, d.t_end);
+        let (want, t_end) = traversal(&cells, (w, h), &ray, t0, max);
+        let got = SpanBits::new(blocks, w, h).cast(ray.ox, ray.oy, ray.dx, ray.dy, t0, t_end);
         (got, want)
     }
 
@@ -549,13 +553,7 @@ mod tests {
         for _ in 0..5_000 {
             let a = rng.random::<f64>() * TAU;
             let (ox, oy) = (rng.random::<f64>() * 64.0, rng.random::<f64>() * 200.0);
-            let ray = Ray {
-                ox,
-                oy,
-                dx: a.cos(),
-                dy: a.sin(),
-                angle: a,
-            };
+            let ray = ray_at(ox, oy, a);
             let end = Dda::new(&ray, w + 2, w as f64, h as f64, 1e6).t_end;
             assert_eq!(spans.cast(ox, oy, ray.dx, ray.dy, 0.0, end), f64::INFINITY);
         }
