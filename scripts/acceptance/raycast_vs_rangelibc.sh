@@ -66,13 +66,17 @@ for n in names:
         row += " - | | | | | | | |"
     print(row)
 t = json.load(open(f"{out}/threads.json"))
-print("\nTwo threads / one thread (median of 7 interleaved repetitions each):")
-print("| backend | 1 thread | 2 threads | ratio |")
-print("|---|---|---|---|")
+print("\nTwo threads / one thread, filter pattern (7 repetitions, the two thread counts")
+print("timed back to back in alternating order; rates are medians, 'paired' is the median")
+print("of the 7 per-repetition ratios, 'of medians' the ratio of the two medians):")
+print("| backend | 1 thread | 2 threads | paired tight | of medians | paired global |")
+print("|---|---|---|---|---|---|")
 for n in names:
-    one = next(x for x in t if x["backend"] == n and x["threads"] == 1)["rays_per_s_filter"]
-    two = next(x for x in t if x["backend"] == n and x["threads"] == 2)["rays_per_s_filter"]
-    print(f"| {n} | {one/1e6:.1f}M | {two/1e6:.1f}M | {two/one:.2f} |")
+    one = next(x for x in t if x["backend"] == n and x["threads"] == 1)
+    two = next(x for x in t if x["backend"] == n and x["threads"] == 2)
+    o, w = one["rays_per_s_filter"], two["rays_per_s_filter"]
+    print(f"| {n} | {o/1e6:.1f}M | {w/1e6:.1f}M | {two['filter_speedup']:.2f} | {w/o:.2f} "
+          f"| {two['filter_global_speedup']:.2f} |")
 print("\n`sextant bench filter` (motion + casting + beam table + resampling):")
 print("| backend | particles | beams | threads | steps/s |")
 print("|---|---|---|---|---|")

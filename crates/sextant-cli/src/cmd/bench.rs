@@ -18,8 +18,12 @@
 //!   and the growth of the process's resident set over the first build (`rss_delta_bytes`).
 //!
 //! Each timed sample repeats one batch call until at least 20 ms have passed; a repetition
-//! times every backend in turn (and every thread count of `--threads 1,2` in turn), and
-//! the reported rates are medians over `--reps` repetitions.
+//! times every backend in turn, and for each backend and pattern every thread count of
+//! `--threads 1,2` back to back (in reverse order on every other repetition). The reported
+//! rates are medians over `--reps` repetitions; `filter_speedup` and
+//! `filter_global_speedup` are the medians of the per-repetition ratios to the first
+//! thread count, so that a change of the machine's speed between repetitions (a shared
+//! host's load) does not enter the ratio.
 //!
 //! `bench filter` runs full filter steps (motion sampling, casting, beam-table weighting,
 //! systematic resampling at every step) against a scan cast with the exact reference from
@@ -133,6 +137,11 @@ struct RaycastResult {
     rays_per_s_random: f64,
     rays_per_s_filter: f64,
     rays_per_s_filter_global: f64,
+    /// `rays_per_s_filter` over the first thread count's, as the median of the ratios of
+    /// the samples paired by repetition (1 for the first thread count itself).
+    filter_speedup: f64,
+    /// The same for `rays_per_s_filter_global`.
+    filter_global_speedup: f64,
     err_mean_px: f64,
     err_p95_px: f64,
     err_p99_px: f64,
@@ -242,14 +251,22 @@ pub fn run_raycast(args: BenchRaycastArgs) -> anyhow::Result<()> {
         .iter()
         .map(|(p, b)| vec![0f32; p.len() * b.len()])
         .collect();
-    // samples[pool][backend][pattern] = rays/s per repetition.
+    // samples[pool][backend][pattern] = rays/s per repetition. The thread counts of one
+    // backend and pattern are timed back to back, in forward order on even repetitions and
+    // in reverse on odd ones, so that the ratio of two thread counts compares samples taken
+    // moments apart and a drift of the machine's speed cancels over a pair of repetitions.
     let mut samples = vec![vec![vec![Vec::new(); 3]; casters.len()]; pools.len()];
     for rep in 0..=args.reps {
-        for (pi, pool) in pools.iter().enumerate() {
-            for (ci, c) in casters.iter().enumerate() {
-                for (k, (poses, b)) in patterns.iter().enumerate() {
-                    let rate = pool.install(|| rays_per_s(c.as_ref(), poses, b, &mut out[k]));
-                    // Repetition 0 warms caches and the pool up and is not counted.
+        for (ci, c) in casters.iter().enumerate() {
+            for (k, (poses, b)) in patterns.iter().enumerate() {
+                for step in 0..pools.len() {
+                    let pi = if rep % 2 == 0 {
+                        step
+                    } else {
+                        pools.len() - 1 - step
+                    };
+                    let rate = pools[pi].install(|| rays_per_s(c.as_ref(), poses, b, &mut out[k]));
+                    // Repetition 0 warms caches and the pools up and is not counted.
                     if rep > 0 {
                         samples[pi][ci][k].push(rate);
                     }
@@ -272,6 +289,8 @@ pub fn run_raycast(args: BenchRaycastArgs) -> anyhow::Result<()> {
                 rays_per_s_random: median(&samples[pi][ci][0]),
                 rays_per_s_filter: median(&samples[pi][ci][1]),
                 rays_per_s_filter_global: median(&samples[pi][ci][2]),
+                filter_speedup: paired_speedup(&samples[pi][ci][1], &samples[0][ci][1]),
+                filter_global_speedup: paired_speedup(&samples[pi][ci][2], &samples[0][ci][2]),
                 err_mean_px: e.mean,
                 err_p95_px: e.p95,
                 err_p99_px: e.p99,
@@ -562,6 +581,13 @@ impl ErrorStats {
     }
 }
 
+/// The median of `num[i] / den[i]`: the speedup of one configuration over another from
+/// samples timed in pairs.
+fn paired_speedup(num: &[f64], den: &[f64]) -> f64 {
+    let ratios: Vec<f64> = num.iter().zip(den).map(|(n, d)| n / d).collect();
+    median(&ratios)
+}
+
 fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
@@ -588,12 +614,12 @@ fn rss_bytes() -> i64 {
 fn print_raycast_table(results: &[RaycastResult]) {
     let m = |x: f64| format!("{:.1}M", x / 1e6);
     println!(
-        "| backend | threads | exact | build s | heap MiB | RSS+ MiB | random rays/s | filter rays/s | global rays/s | err mean / p95 / p99 / max px | over max |"
+        "| backend | threads | exact | build s | heap MiB | RSS+ MiB | random rays/s | filter rays/s | global rays/s | speedup filter / global | err mean / p95 / p99 / max px | over max |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in results {
         println!(
-            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {} | {} | {} | {:.3} / {:.2} / {:.2} / {:.1} | {:.4} |",
+            "| {} | {} | {} | {:.3} | {:.1} | {:.1} | {} | {} | {} | {:.2} / {:.2} | {:.3} / {:.2} / {:.2} / {:.1} | {:.4} |",
             r.backend,
             r.threads,
             if r.exact { "yes" } else { "no" },
@@ -603,11 +629,30 @@ fn print_raycast_table(results: &[RaycastResult]) {
             m(r.rays_per_s_random),
             m(r.rays_per_s_filter),
             m(r.rays_per_s_filter_global),
+            r.filter_speedup,
+            r.filter_global_speedup,
             r.err_mean_px,
             r.err_p95_px,
             r.err_p99_px,
             r.err_max_px,
             r.frac_over_max_range
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paired_speedup_ignores_a_change_of_speed_between_repetitions() {
+        // The machine triples its speed after the second repetition for one thread and
+        // after the third for two: the ratio of the medians (19 / 30) says two threads
+        // are slower, while four of the five pairs timed together say 1.9×.
+        let one = [10.0, 10.0, 30.0, 30.0, 30.0];
+        let two = [19.0, 19.0, 19.0, 57.0, 57.0];
+        assert!(median(&two) / median(&one) < 0.7);
+        assert!((paired_speedup(&two, &one) - 1.9).abs() < 1e-12);
+        assert_eq!(paired_speedup(&one, &one), 1.0);
     }
 }
