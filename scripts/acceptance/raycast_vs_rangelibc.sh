@@ -32,7 +32,7 @@ for r in $(seq 1 "$rounds"); do
     --json-out "$out/rangelibc.$r.json" > "$out/rangelibc.$r.md"
 done
 echo "two-thread scaling" >&2
-"$bin" bench raycast --map "$map" --threads 1,2 --reps 7 --json "$out/threads.json" > "$out/threads.md"
+"$bin" bench raycast --map "$map" --threads 1,2 --reps 11 --json "$out/threads.json" > "$out/threads.md"
 for spec in "4000 1" "100000 2"; do
   set -- $spec
   "$bin" bench filter --map "$map" --particles "$1" --beams 61 --backend lut --threads "$2" \
@@ -66,9 +66,9 @@ for n in names:
         row += " - | | | | | | | |"
     print(row)
 t = json.load(open(f"{out}/threads.json"))
-print("\nTwo threads / one thread, filter pattern (7 repetitions, the two thread counts")
-print("timed back to back in alternating order; rates are medians, 'paired' is the median")
-print("of the 7 per-repetition ratios, 'of medians' the ratio of the two medians):")
+print("\nTwo threads / one thread, filter pattern (11 repetitions, the two thread counts")
+print("taking turns of 10 ms within each sample; rates are medians, 'paired' is the median")
+print("of the 11 per-repetition ratios, 'of medians' the ratio of the two medians):")
 print("| backend | 1 thread | 2 threads | paired tight | of medians | paired global |")
 print("|---|---|---|---|---|---|")
 for n in names:

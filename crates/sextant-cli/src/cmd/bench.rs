@@ -17,13 +17,13 @@
 //! - `build_s` (median of the build repetitions), `heap_bytes` (counted by the backend)
 //!   and the growth of the process's resident set over the first build (`rss_delta_bytes`).
 //!
-//! Each timed sample repeats one batch call until at least 20 ms have passed; a repetition
-//! times every backend in turn, and for each backend and pattern every thread count of
-//! `--threads 1,2` back to back (in reverse order on every other repetition). The reported
-//! rates are medians over `--reps` repetitions; `filter_speedup` and
-//! `filter_global_speedup` are the medians of the per-repetition ratios to the first
-//! thread count, so that a change of the machine's speed between repetitions (a shared
-//! host's load) does not enter the ratio.
+//! A repetition times every backend and pattern in turn. One sample repeats a batch call
+//! for 60 ms on each thread count of `--threads 1,2`, the counts taking turns of 10 ms,
+//! so that all of them are timed through the same moments of the machine. The reported rates
+//! are medians over `--reps` repetitions; `filter_speedup` and `filter_global_speedup`
+//! are the medians of the per-repetition ratios to the first thread count, so that a
+//! change of the machine's speed between repetitions (a shared host's load) does not
+//! enter the ratio.
 //!
 //! `bench filter` runs full filter steps (motion sampling, casting, beam-table weighting,
 //! systematic resampling at every step) against a scan cast with the exact reference from
@@ -251,23 +251,15 @@ pub fn run_raycast(args: BenchRaycastArgs) -> anyhow::Result<()> {
         .iter()
         .map(|(p, b)| vec![0f32; p.len() * b.len()])
         .collect();
-    // samples[pool][backend][pattern] = rays/s per repetition. The thread counts of one
-    // backend and pattern are timed back to back, in forward order on even repetitions and
-    // in reverse on odd ones, so that the ratio of two thread counts compares samples taken
-    // moments apart and a drift of the machine's speed cancels over a pair of repetitions.
+    // samples[pool][backend][pattern] = rays/s per repetition.
     let mut samples = vec![vec![vec![Vec::new(); 3]; casters.len()]; pools.len()];
     for rep in 0..=args.reps {
         for (ci, c) in casters.iter().enumerate() {
             for (k, (poses, b)) in patterns.iter().enumerate() {
-                for step in 0..pools.len() {
-                    let pi = if rep % 2 == 0 {
-                        step
-                    } else {
-                        pools.len() - 1 - step
-                    };
-                    let rate = pools[pi].install(|| rays_per_s(c.as_ref(), poses, b, &mut out[k]));
-                    // Repetition 0 warms caches and the pools up and is not counted.
-                    if rep > 0 {
+                let rates = rays_per_s(&pools, c.as_ref(), poses, b, &mut out[k]);
+                // Repetition 0 warms caches and the pools up and is not counted.
+                if rep > 0 {
+                    for (pi, rate) in rates.into_iter().enumerate() {
                         samples[pi][ci][k].push(rate);
                     }
                 }
@@ -529,18 +521,49 @@ impl<'a> FreeCells<'a> {
     }
 }
 
-/// Rays per second of one batch call, repeated until 20 ms have passed.
-fn rays_per_s(c: &dyn RayCast, poses: &[Pose2], beams: &[f64], out: &mut [f32]) -> f64 {
-    let t0 = Instant::now();
-    let mut calls = 0u64;
-    loop {
-        c.cast_batch(poses, beams, out);
-        calls += 1;
-        let e = t0.elapsed();
-        if e >= Duration::from_millis(20) {
-            return (calls as f64 * out.len() as f64) / e.as_secs_f64();
+/// Time one pool spends on each turn of [`rays_per_s`] (at least).
+const TURN: Duration = Duration::from_millis(10);
+/// Time each pool spends on one sample of [`rays_per_s`] (at least).
+const WINDOW: Duration = Duration::from_millis(60);
+
+/// Rays per second of repeated batch calls on each pool. The pools take turns of at least
+/// [`TURN`] until each has had [`WINDOW`], so that every thread count is timed through
+/// the same moments of the machine: on a shared host one thread's rate changed threefold
+/// between consecutive 20 ms samples, which a ratio of samples taken apart carries. A turn
+/// is long enough that waking a pool's idle workers at its start costs under 1 %.
+fn rays_per_s(
+    pools: &[rayon::ThreadPool],
+    c: &dyn RayCast,
+    poses: &[Pose2],
+    beams: &[f64],
+    out: &mut [f32],
+) -> Vec<f64> {
+    let mut spent = vec![Duration::ZERO; pools.len()];
+    let mut calls = vec![0u64; pools.len()];
+    while spent.iter().any(|&s| s < WINDOW) {
+        for (pool, (spent, calls)) in pools.iter().zip(spent.iter_mut().zip(&mut calls)) {
+            // Timed on the pool's thread, so that handing the closure over is not counted.
+            let (e, n) = pool.install(|| {
+                let t0 = Instant::now();
+                let mut n = 0u64;
+                loop {
+                    c.cast_batch(poses, beams, out);
+                    n += 1;
+                    let e = t0.elapsed();
+                    if e >= TURN {
+                        return (e, n);
+                    }
+                }
+            });
+            *spent += e;
+            *calls += n;
         }
     }
+    spent
+        .iter()
+        .zip(&calls)
+        .map(|(s, &n)| n as f64 * out.len() as f64 / s.as_secs_f64())
+        .collect()
 }
 
 /// Errors of one backend against the reference, in cells.
