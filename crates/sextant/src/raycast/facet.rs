@@ -134,7 +134,10 @@
 //!   stretch's ends inside the grid vouch for every read) and took the ends first: 1.67
 //!   against 1.85 s, medians of 5 paired runs on a loaded host, the same answers. The
 //!   1 m margin ([`TABLE_MARGIN_M`]) took a fifth off again; the edge casts out to the
-//!   table's reach (`reach_cells`, 1.16× max range) put about 3 % back.
+//!   table's reach (`reach_cells`, 1.16× max range) put about 3 % back. Its samples in
+//!   fixed point, and `sqrt` for libm's `hypot`, took the build to 0.86–0.90× (the same
+//!   table); the edge casts are now about two thirds of it, the checks under a third.
+//!   The edge casts as span scans (`SpanBits`) took longer, 1.05×.
 //! - Per ray on the fast path: one read of two neighbouring u16 (the block's row is read
 //!   by every beam of the pose), a dozen multiply-adds, one division, and for a facet
 //!   that is not trusted two bitmap reads. An exact cast: five divisions and one
@@ -384,12 +387,15 @@ impl Facet {
                     dy: edges[k].1,
                     angle: k as f64 * TAU / bins as f64,
                 }));
-                exact.cast_rays_to(rays, reach_cells, |k, r| {
-                    out[k] = if r < reach_cells {
+                let code = |r: f64| {
+                    if r < reach_cells {
                         ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
                         NONE
-                    };
+                    }
+                };
+                exact.cast_rays_to(rays, reach_cells, |k, r| {
+                    out[k] = code(r);
                 });
                 let d_max = (dx.max(s as f64 - dx)).hypot(dy.max(s as f64 - dy));
                 for k in 0..bins {
@@ -1031,7 +1037,8 @@ fn facet_trusted(
     d_max: f64,
 ) -> bool {
     let (fx, fy) = (h1.0 - h0.0, h1.1 - h0.1);
-    let len = fx.hypot(fy);
+    // Not `hypot`: its libm call took 7 % of the build's time.
+    let len = (fx * fx + fy * fy).sqrt();
     if !(len > 1e-6) {
         return false;
     }
@@ -1062,12 +1069,25 @@ fn facet_trusted(
     if !ends_inside {
         return false;
     }
-    let straight = |j: usize| {
-        let (x, y) = sample(j);
-        !spans.blocks_at(x - ox, y - oy) && spans.blocks_at(x + ox, y + oy)
+    // The samples in 32.32 fixed point (every coordinate is positive and below 2³¹; the
+    // rounding, about 1e-8 cells, stays inside MARGIN), so that a sample is integer
+    // arithmetic. With `sqrt` for `hypot`, the build takes 0.86–0.90× the time of the
+    // samples in f64 (basement, in-process A/B), and the table is the same to the bit on
+    // the basement, Levine, the warehouse, Spielberg and Vegas at 10 and 30 m.
+    const ONE: f64 = 4294967296.0;
+    let fixed = |v: f64| (v * ONE) as i64;
+    let (step_x, step_y) = (fixed(stx), fixed(sty));
+    let before = (fixed(sx - ox), fixed(sy - oy));
+    let after = (fixed(sx + ox), fixed(sy + oy));
+    let straight = |j: i64| {
+        let cell = |(x, y): (i64, i64)| {
+            let (x, y) = (x + j * step_x, y + j * step_y);
+            spans.blocks_cell((x >> 32) as usize, (y >> 32) as usize)
+        };
+        !cell(before) && cell(after)
     };
     // The ends first: where the wall ends or turns within the stretch, it fails soonest.
-    straight(0) && straight(steps) && (1..steps).all(straight)
+    straight(0) && straight(steps as i64) && (1..steps as i64).all(straight)
 }
 
 impl RayCast for Facet {

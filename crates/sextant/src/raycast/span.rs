@@ -67,6 +67,15 @@ impl SpanBits {
             .is_some_and(|b| b >> (i % 8) & 1 == 1)
     }
 
+    /// Whether cell `(col, row)` (inside the grid) blocks.
+    #[inline(always)]
+    pub fn blocks_cell(&self, col: usize, row: usize) -> bool {
+        let i = row * self.width + col;
+        self.by_rows
+            .get(i / 8)
+            .is_some_and(|b| b >> (i % 8) & 1 == 1)
+    }
+
     /// The bits of cells `col .. col + len` of a row (`len` at most 56), column `col`'s
     /// the lowest.
     #[inline(always)]
