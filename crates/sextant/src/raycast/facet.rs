@@ -387,15 +387,12 @@ impl Facet {
                     dy: edges[k].1,
                     angle: k as f64 * TAU / bins as f64,
                 }));
-                let code = |r: f64| {
-                    if r < reach_cells {
+                exact.cast_rays_to(rays, reach_cells, |k, r| {
+                    out[k] = if r < reach_cells {
                         ((r / unit_cells).round().min(f64::from(RANGE_NONE - 1)) as u16) << 1
                     } else {
                         NONE
-                    }
-                };
-                exact.cast_rays_to(rays, reach_cells, |k, r| {
-                    out[k] = code(r);
+                    };
                 });
                 let d_max = (dx.max(s as f64 - dx)).hypot(dy.max(s as f64 - dy));
                 for k in 0..bins {

@@ -61,10 +61,7 @@ impl SpanBits {
     /// Whether the cell under a point (cells, inside the grid) blocks.
     #[inline(always)]
     pub fn blocks_at(&self, x: f64, y: f64) -> bool {
-        let i = y as usize * self.width + x as usize;
-        self.by_rows
-            .get(i / 8)
-            .is_some_and(|b| b >> (i % 8) & 1 == 1)
+        self.blocks_cell(x as usize, y as usize)
     }
 
     /// Whether cell `(col, row)` (inside the grid) blocks.
