@@ -19,11 +19,11 @@
 //!
 //! A repetition times every backend and pattern in turn. One sample repeats a batch call
 //! for 60 ms on each thread count of `--threads 1,2`, the counts taking turns of 10 ms,
-//! so that all of them are timed through the same moments of the machine. The reported rates
-//! are medians over `--reps` repetitions; `filter_speedup` and `filter_global_speedup`
-//! are the medians of the per-repetition ratios to the first thread count, so that a
-//! change of the machine's speed between repetitions (a shared host's load) does not
-//! enter the ratio.
+//! so that all of them are timed through the same moments of the machine. The reported
+//! rates are medians over `--reps` repetitions; `filter_speedup` and
+//! `filter_global_speedup` are the medians of the per-repetition ratios to the first
+//! thread count, so that a change of the machine's speed between repetitions (a shared
+//! host's load) does not enter the ratio.
 //!
 //! `bench filter` runs full filter steps (motion sampling, casting, beam-table weighting,
 //! systematic resampling at every step) against a scan cast with the exact reference from
@@ -530,7 +530,7 @@ const WINDOW: Duration = Duration::from_millis(60);
 /// [`TURN`] until each has had [`WINDOW`], so that every thread count is timed through
 /// the same moments of the machine: on a shared host one thread's rate changed threefold
 /// between consecutive 20 ms samples, which a ratio of samples taken apart carries. A turn
-/// is long enough that waking a pool's idle workers at its start costs under 1 %.
+/// is long against waking a pool's idle workers at its start (tens of microseconds).
 fn rays_per_s(
     pools: &[rayon::ThreadPool],
     c: &dyn RayCast,
