@@ -252,6 +252,18 @@
 //!   and Monza at 30 m, whose long open rays are what the jumps do best; inside the
 //!   lanes, in place of the near-wall traversal (2, 4 or 8 rows, then jumping on),
 //!   0.72–1.04×.
+//! - Two threads over one, and what limits it on the 2-core sandbox (a KVM guest on a
+//!   shared host). In one process, the modes alternated 30 times on the tight cloud:
+//!   Facet through the batch's rayon split 1.76–1.95×, and two plain threads each
+//!   casting half the poses with no synchronisation at all 1.90–2.06× (LUT 1.44–2.03×),
+//!   so the split costs about 5 % and the rest is the host. Plain compute scales 2.0×
+//!   there (integer and AVX-512 loops, one process per vCPU), random reads over 8 MiB
+//!   did not always (one of two processes 40 % slower). One thread's rate of the same
+//!   work changed threefold between consecutive 20 ms samples, which is why `sextant
+//!   bench raycast` gives the thread counts turns within each sample and reports the
+//!   median of paired ratios. The acceptance script's step then gave, on the tight
+//!   cloud, 1.51–1.84× in one run and 1.66–1.98× in another (Facet 1.77 both); the
+//!   earlier design of the bench, in four runs, 0.92–1.88× (Facet 1.38–1.73×).
 
 pub mod bresenham;
 pub mod cddt;
