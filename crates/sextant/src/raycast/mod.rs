@@ -262,8 +262,9 @@
 //!   work changed threefold between consecutive 20 ms samples, which is why `sextant
 //!   bench raycast` gives the thread counts turns within each sample and reports the
 //!   median of paired ratios. The acceptance script's step then gave, on the tight
-//!   cloud, 1.51–1.84× in one run and 1.66–1.98× in another (Facet 1.77 both); the
-//!   earlier design of the bench, in four runs, 0.92–1.88× (Facet 1.38–1.73×).
+//!   cloud, 1.51–1.84×, 1.61–1.91× and 1.66–1.98× in three runs (Facet 1.77, 1.61,
+//!   1.77); the earlier design of the bench, in four runs, 0.92–1.88× (Facet
+//!   1.38–1.73×).
 
 pub mod bresenham;
 pub mod cddt;
