@@ -93,9 +93,9 @@
 //! 2-cell blocks: its stretch would exceed 6 cells) is never trusted.
 //!
 //! On the MIT basement's tight cloud of the bench (4000 × 61 rays, counted while
-//! developing it, at 112 bins): 76 % of rays meet a facet, three quarters of those trusted; 14 % are
-//! free space; 7 % take step 2's traversal; 6.4 % meet an edge (step 3) and 1 % more end
-//! in an exact cast; 4.5 % start inside a wall (range 0).
+//! developing it, at 112 bins): 76 % of rays meet a facet, three quarters of those
+//! trusted; 14 % are free space; 7 % take step 2's traversal; 6.4 % meet an edge (step 3)
+//! and 1 % more end in an exact cast; 4.5 % start inside a wall (range 0).
 //!
 //! # Error model
 //! Approximate, with a bounded, measured error. The facet answers and the short
@@ -123,7 +123,7 @@
 //!   two that keeps the table within [`TABLE_BUDGET_BYTES`] at the bins asked for; then
 //!   the bins rise, up to [`FINE_BINS`], as far as the budget holds them at that side,
 //!   since narrower wedges leave fewer rays at an edge: asked for 112 on the basement,
-//!   2-cell blocks and 160 bins, 39.8 MiB in all (with the 2 m margin of the other
+//!   2-cell blocks and 160 bins, 39.6 MiB in all (with the 2 m margin of the other
 //!   tables it was 159 bins in 51.7 MiB; at 112 bins, 37.5 MiB, the bench's tight cloud
 //!   ran at 0.72× the rays per second, 38.3 against 53.2 M, the same run; errors p95
 //!   0.12 / p99 0.25 cells both; on ACES 2.80 and 2.79).
@@ -885,7 +885,9 @@ impl Facet {
     /// Whether the cell under a grid-frame point blocks, `None` outside the grid.
     #[inline(always)]
     fn blocking_at(&self, x: f64, y: f64) -> Option<bool> {
-        blocking_bit(&self.spans, &self.frame, x, y)
+        self.frame
+            .contains(x, y)
+            .then(|| self.spans.blocks_at(x, y))
     }
 
     /// What the wedge with table entries `c0` (at bin edge k0) and `c1` (edge k0 + 1) says
@@ -1009,12 +1011,6 @@ fn small_cos_sin(d: f32) -> (f32, f32) {
     let cos = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0));
     let sin = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)));
     (cos, sin)
-}
-
-/// Whether the cell under a grid-frame point blocks, `None` outside the grid.
-#[inline(always)]
-fn blocking_bit(spans: &SpanBits, frame: &GridFrame, x: f64, y: f64) -> Option<bool> {
-    frame.contains(x, y).then(|| spans.blocks_at(x, y))
 }
 
 /// Whether the facet from wall point `h0` to `h1` is a straight boundary for every ray

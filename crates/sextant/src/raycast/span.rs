@@ -114,8 +114,8 @@ impl SpanBits {
 /// drifts by at most `2^-32` cells per row crossed (2·10⁻⁶ cells after 10⁴ rows), so it
 /// changes the cells met only for a ray within that of a cell corner, where the float
 /// traversal's rounding decides as arbitrarily. At an exact corner the scan follows
-/// the traversal's tie rule. The span's first cell in the direction of travel is its lowest or
-/// its highest bit.
+/// the traversal's tie rule. The span's first cell in the direction of travel is its
+/// lowest or its highest bit.
 ///
 /// A span end a rounding error past the ray's end reads one cell too many, at the
 /// span's far end: a blocking bit there is entered at or after `t_end`, which the entry
