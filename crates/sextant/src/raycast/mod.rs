@@ -30,10 +30,10 @@
 //! # The fast exact backend: designs measured
 //! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
 //! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. [`Facet`] with
-//! its exact casts by row spans (the last item below) gives 53.9–60.8 M in three runs
-//! of the acceptance script (peer PCDDT 17.7–22.7 M), and 35.9 M in a fourth at a
-//! moment when the peer's PCDDT fell to 14.8 M: 2.4–3.1× the peer's PCDDT in each,
-//! where the bar is 2.27× the issue's figure for it. Before them, on the 2-core
+//! its exact casts by row spans (below) gives 51.2–60.8 M in four runs of the
+//! acceptance script (peer PCDDT 17.7–22.7 M), and 26.4–38.5 M in three more at
+//! moments when the peer's PCDDT fell to 11.0–14.8 M: 2.1–3.5× the peer's PCDDT in
+//! each, where the bar is 2.27× the issue's figure for it. Before them, on the 2-core
 //! sandbox (AMD EPYC, Zen 5), built with `-C target-cpu=native` as the RangeLibc
 //! comparison is (`scripts/acceptance/raycast_vs_rangelibc.sh`, medians of 3 rounds, a
 //! loaded host): [`MarchExact`] 14.8 M, [`ConeStep`] 11.9 M, [`Facet`] 45.4 M (rounds
@@ -256,9 +256,10 @@
 //!   shared host). In one process, the modes alternated 30 times on the tight cloud:
 //!   Facet through the batch's rayon split 1.76–1.95×, and two plain threads each
 //!   casting half the poses with no synchronisation at all 1.90–2.06× (LUT 1.44–2.03×),
-//!   so the split costs about 5 % and the rest is the host. Plain compute scales 2.0×
-//!   there (integer and AVX-512 loops, one process per vCPU), random reads over 8 MiB
-//!   did not always (one of two processes 40 % slower). One thread's rate of the same
+//!   so the split costs about 5 %, and the rest, as far as these tests tell, is the
+//!   host's shared memory system (independent threads lose it too). Plain compute
+//!   scales 2.0× there (integer and AVX-512 loops, one process per vCPU), random reads
+//!   over 8 MiB did not always (one of two processes 40 % slower). One thread's rate of the same
 //!   work changed threefold between consecutive 20 ms samples, which is why `sextant
 //!   bench raycast` gives the thread counts turns within each sample and reports the
 //!   median of paired ratios. The acceptance script's step then gave, on the tight
