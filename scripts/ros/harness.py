@@ -578,7 +578,9 @@ def run(args):
         check("latency measured", len(lat) + results["warmup_scans"] == len(poses) and lat,
               f"scan-to-pose latency p50 {results['latency_ms']['p50']:.2f} ms, p99 "
               f"{results['latency_ms']['p99']:.2f} ms over {len(lat)} scans at {args.particles} particles "
-              f"({results['warmup_scans']} scans received during the node's start-up build left out)"
+              f"({results['warmup_scans']} scans received during the node's start-up build left out; "
+              f"{len(health)} health messages for {len(poses)} poses, "
+              f"{sum(1 for h in health if h.get('latency_ms') is None)} without a latency)"
               if lat else "no latency reported")
         last_cloud = clouds[-1] if clouds else None
         results["tracking_cloud_spread_m"] = last_cloud[2:4] if last_cloud else None
