@@ -237,6 +237,15 @@ def percentile(values, q):
     return v[int(round((len(v) - 1) * q))]
 
 
+def no_health_note(pose_stamps, health):
+    """Where the poses without a health message lie in the stream ('' when none)."""
+    have = {h.get("stamp_ns") for h in health}
+    idx = [i for i, s in enumerate(pose_stamps) if s not in have]
+    if not idx:
+        return ""
+    return f"; {len(idx)} poses without a health message, at pose indices {idx[:5]}"
+
+
 def wait_matched(entity, what, timeout_s):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -371,6 +380,8 @@ def peer(args):
 
 
 class Listener:
+    TOPICS = ("/amcl_pose", "/tf", "/sextant/health", "/particlecloud")
+
     def __init__(self, dp):
         self.poses, self.tfs, self.health, self.clouds, self.replies = [], [], [], [], []
         self.lock = threading.Lock()
@@ -497,6 +508,11 @@ def run(args):
         req_w = DataWriter(dp, Topic(dp, "rq/reinitialize_global_localizationRequest", EmptyRequest), qos(True, depth=10))
         rep_r = DataReader(dp, Topic(dp, "rr/reinitialize_global_localizationReply", EmptyResponse), qos(True, depth=10))
         wait_matched(init_w, "initialpose writer", args.match_timeout)
+        # The node's outputs are volatile (but /amcl_pose): a message published before
+        # the listener's reader has matched its writer never reaches it, and the checks
+        # below count every pose and health message.
+        for reader, what in zip((r for r, _ in listener.readers), Listener.TOPICS):
+            wait_matched(reader, f"listener {what} reader", args.match_timeout)
 
         def initial_pose(x, y, yaw, ns, sigma):
             cov = [0.0] * 36
@@ -580,7 +596,8 @@ def run(args):
               f"{results['latency_ms']['p99']:.2f} ms over {len(lat)} scans at {args.particles} particles "
               f"({results['warmup_scans']} scans received during the node's start-up build left out; "
               f"{len(health)} health messages for {len(poses)} poses, "
-              f"{sum(1 for h in health if h.get('latency_ms') is None)} without a latency)"
+              f"{sum(1 for h in health if h.get('latency_ms') is None)} without a latency"
+              f"{no_health_note(stamps, health)})"
               if lat else "no latency reported")
         last_cloud = clouds[-1] if clouds else None
         results["tracking_cloud_spread_m"] = last_cloud[2:4] if last_cloud else None
