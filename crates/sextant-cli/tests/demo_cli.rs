@@ -1,27 +1,15 @@
 //! `sextant demo`, the README's first command, end to end: the files it promises, their
 //! agreement with each other, its accuracy, and that its seed fixes its output.
 
+mod common;
+
+use common::{ok, read, s};
 use std::path::Path;
-use std::process::Command;
 
 fn demo(out: &Path, extra: &[&str]) -> String {
-    let output = Command::new(env!("CARGO_BIN_EXE_sextant"))
-        .arg("demo")
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .expect("the sextant binary runs");
-    assert!(
-        output.status.success(),
-        "sextant demo failed:\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    String::from_utf8_lossy(&output.stdout).into_owned()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    let mut args = vec!["demo", "--out", s(out)];
+    args.extend_from_slice(extra);
+    ok(&args)
 }
 
 #[test]

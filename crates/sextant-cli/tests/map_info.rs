@@ -1,22 +1,14 @@
 //! `sextant map info` on every shared map (../shared/data/maps and
 //! ../shared/data/logs/*/map), and on a malformed one.
 
+mod common;
+
+use common::{sextant, shared_data};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 /// The Stata basement's `origin` yaw, as its YAML writes it.
 #[expect(clippy::approx_constant, reason = "the map's yaw is 3.14, not π")]
 const STATA_YAW_RAD: f64 = 3.14;
-
-fn shared_data() -> PathBuf {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(
-        dir.is_dir(),
-        "shared data folder {} is missing",
-        dir.display()
-    );
-    dir
-}
 
 /// Every `*.yaml` under `dir`, recursively, sorted.
 fn yamls_under(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -47,13 +39,6 @@ fn shared_map_yamls() -> Vec<PathBuf> {
     }
     yamls.sort();
     yamls
-}
-
-fn sextant(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sextant"))
-        .args(args)
-        .output()
-        .expect("cannot run sextant")
 }
 
 fn map_info_json(yaml: &Path) -> serde_json::Value {

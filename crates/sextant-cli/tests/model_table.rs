@@ -1,13 +1,8 @@
 //! `sextant model table` against an independent implementation of the seed's equations.
 
-use std::process::Command;
+mod common;
 
-fn run(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_sextant"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use common::sextant;
 
 fn read_csv(path: &std::path::Path) -> Vec<Vec<f64>> {
     std::fs::read_to_string(path)
@@ -43,7 +38,7 @@ fn default_table_is_201_square_with_unit_columns() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("t.csv");
     let png = dir.path().join("t.png");
-    let out = run(&[
+    let out = sextant(&[
         "model",
         "table",
         "--csv",
@@ -101,7 +96,7 @@ fn small_table_by_hand() {
         "--csv",
         csv.to_str().unwrap(),
     ];
-    assert!(run(&args).status.success());
+    assert!(sextant(&args).status.success());
     let t = read_csv(&csv);
     let g = |e: f64| (-(e * e) / 2.0).exp();
     let hs = g(4.0) + g(3.0) + g(2.0) + g(1.0) + g(0.0);
@@ -130,7 +125,7 @@ fn bad_parameters_fail_cleanly() {
     ] {
         let mut full = vec!["model", "table"];
         full.extend(args);
-        let out = run(&full);
+        let out = sextant(&full);
         assert!(!out.status.success());
         assert!(String::from_utf8_lossy(&out.stderr).starts_with("error:"));
     }

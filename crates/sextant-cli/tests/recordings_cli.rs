@@ -2,38 +2,14 @@
 //! end, partly against the Python oracles (`rosbags`, `mcap` + `mcap-ros2-support`, `evo`)
 //! that scripts/test.sh installs: those tests fail without `SEXTANT_PYTHON`.
 
+mod common;
+
+use common::{data_lines, json, ok, read, repo, s, sextant, shared_data};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn sextant(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sextant"))
-        .args(args)
-        .output()
-        .expect("the sextant binary runs")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let out = sextant(args);
-    assert!(
-        out.status.success(),
-        "sextant {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn shared() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(p.is_dir(), "shared data folder {} is missing", p.display());
-    p
-}
-
 fn scripts() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/oracles")
+    repo().join("scripts/oracles")
 }
 
 /// Runs an oracle script with the venv's python; fails (does not skip) without it.
@@ -55,20 +31,6 @@ fn python(script: &str, args: &[&str]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8(out.stdout).unwrap()
-}
-
-fn json(text: &str) -> serde_json::Value {
-    serde_json::from_str(text).unwrap_or_else(|e| panic!("{e}: {text}"))
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-fn data_lines(text: &str) -> usize {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-        .count()
 }
 
 const SPIELBERG: &str = "sim/spielberg_centerline_nominal";
@@ -162,7 +124,7 @@ fn simulated_bag_reads_back_in_python() {
 #[test]
 fn ros1_bag_localizes_exactly_like_the_rosbag2_bag() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = shared();
+    let data = shared_data();
     let seq = data.join(SPIELBERG);
     python(
         "write_bags.py",
@@ -202,7 +164,7 @@ fn ros1_bag_localizes_exactly_like_the_rosbag2_bag() {
         read(&ros1.join("estimate.tum")),
         read(&ros2.join("estimate.tum")),
     );
-    assert_eq!(data_lines(&a), 199);
+    assert_eq!(data_lines(&a).len(), 199);
     assert_eq!(a, b, "ROS 1 and rosbag2 estimates differ");
     let run_json = json(&read(&ros1.join("run.json")));
     assert_eq!(run_json["format"], "ROS 1 bag");
@@ -290,7 +252,7 @@ fn ros1_bag_localizes_exactly_like_the_rosbag2_bag() {
 #[test]
 fn bad_input_is_a_clear_error_or_a_counted_fault() {
     let tmp = tempfile::tempdir().unwrap();
-    let data = shared();
+    let data = shared_data();
     let seq = data.join(SPIELBERG);
     let map = data.join(SPIELBERG_MAP);
     let init = seq.join("initial_pose.json");
@@ -366,7 +328,7 @@ fn bad_input_is_a_clear_error_or_a_counted_fault() {
         err.contains("warning") && err.contains("truncated"),
         "{err}"
     );
-    let n = data_lines(&read(&out_dir.join("estimate.tum")));
+    let n = data_lines(&read(&out_dir.join("estimate.tum"))).len();
     assert!(n > 50 && n < 3600, "{n} estimates");
     assert!(out_dir.join("run.mcap").is_file() && out_dir.join("per_scan.csv").is_file());
     assert!(json(&read(&out_dir.join("run.json")))["fault"].is_string());
@@ -375,7 +337,7 @@ fn bad_input_is_a_clear_error_or_a_counted_fault() {
 #[test]
 fn carmen_log_localizes_against_its_reference() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = shared().join("logs/carmen_aces");
+    let dir = shared_data().join("logs/carmen_aces");
     let reference = sextant_io::read_tum(&dir.join("reference.tum")).unwrap();
     let p = reference[0].pose;
     let config = tmp.path().join("carmen.yaml");
@@ -402,7 +364,7 @@ fn carmen_log_localizes_against_its_reference() {
     assert_eq!(m["scans"], 440);
     // Loose here (few particles): the acceptance script measures the real numbers.
     assert!(m["ate_rmse_m"].as_f64().unwrap() < 0.5, "{m}");
-    assert_eq!(data_lines(&read(&out.join("estimate.tum"))), 440);
+    assert_eq!(data_lines(&read(&out.join("estimate.tum"))).len(), 440);
     assert_eq!(
         json(&read(&out.join("run.json")))["format"],
         "CARMEN log (gzip)"

@@ -19,19 +19,12 @@
 //! estimate, the global-localization service spreads the cloud, and a killed and
 //! restarted peer is served again.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::{repo, shared_data};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn shared() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(p.is_dir(), "shared data folder {} is missing", p.display());
-    p
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 /// A network namespace with only loopback (multicast on), deleted on drop.
 struct Netns(String);
@@ -76,7 +69,7 @@ fn node_answers_a_cyclone_peer_like_sextant_localize() {
              rosbags); run scripts/test.sh, which makes their venv and sets it"
         )
     });
-    let data = shared();
+    let data = shared_data();
     let seq = data.join("sim/spielberg_centerline_nominal");
     let map = data.join("maps/racetrack_Spielberg/Spielberg_map.yaml");
     let tmp = tempfile::tempdir().unwrap();

@@ -1,35 +1,10 @@
 //! `sextant map generate` and `sextant simulate` end to end: the files of the contract's
 //! simulated-sequence layout, their counts and their agreement with the library.
 
+mod common;
+
+use common::{data_lines, fails, json_file, ok, read, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn sextant(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sextant"))
-        .args(args)
-        .output()
-        .expect("the sextant binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = sextant(args);
-    assert!(
-        out.status.success(),
-        "sextant {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = sextant(args);
-    assert!(!out.status.success(), "sextant {args:?} should fail");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 fn bag_events(
     dir: &Path,
@@ -41,20 +16,6 @@ fn bag_events(
     sextant_io::RecordingReader::open(&dir.join("bag"), &Default::default())
         .unwrap()
         .read_all()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&read(path)).unwrap()
-}
-
-fn data_lines(text: &str) -> Vec<&str> {
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty())
-        .collect()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// Checks the layout of a simulated sequence of `scans` scans and `odom` messages.
@@ -69,7 +30,7 @@ fn check_sequence(dir: &Path, scans: usize, odom: usize, beams: usize) -> serde_
     assert_eq!(truth_stamps[0], 0.0);
     assert!((truth_stamps[1] - 0.025).abs() < 1e-12);
 
-    let init = json(&dir.join("initial_pose.json"));
+    let init = json_file(&dir.join("initial_pose.json"));
     for key in ["t", "x", "y", "yaw"] {
         assert!(init[key].is_number(), "initial_pose.json lacks {key}");
     }
@@ -103,7 +64,7 @@ fn check_sequence(dir: &Path, scans: usize, odom: usize, beams: usize) -> serde_
         assert!((a - b).abs() < 1e-9);
     }
 
-    let meta = json(&dir.join("meta.json"));
+    let meta = json_file(&dir.join("meta.json"));
     assert_eq!(meta["topics"]["/scan"]["count"], scans);
     assert_eq!(meta["topics"]["/odom"]["count"], odom);
     assert_eq!(meta["lidar"]["num_beams"], beams);
@@ -347,7 +308,7 @@ fn cluster_refinement_converges_sooner_on_a_race_track() {
             args.extend(["--config", s(c)]);
         }
         ok(&args);
-        json(&out)["per_run"][0]["converged_after_s"]
+        json_file(&out)["per_run"][0]["converged_after_s"]
             .as_f64()
             .unwrap_or(f64::INFINITY)
     };
@@ -467,7 +428,10 @@ fn localize_sequence(
         args.extend(["--config", s(c)]);
     }
     ok(&args);
-    (json(&out.join("run.json")), json(&out.join("metrics.json")))
+    (
+        json_file(&out.join("run.json")),
+        json_file(&out.join("metrics.json")),
+    )
 }
 
 /// Simulates `track`'s raceline at 8 m/s with unmapped obstacles for `duration` s and
