@@ -18,6 +18,19 @@ pub struct RunOutput {
     pub counters: sextant::localizer::EventCounters,
 }
 
+impl RunOutput {
+    /// The reported pose of every scan, in stamp order.
+    pub fn estimates(&self) -> Vec<StampedPose> {
+        self.results
+            .iter()
+            .map(|r| StampedPose {
+                stamp: r.stamp,
+                pose: r.estimate.pose,
+            })
+            .collect()
+    }
+}
+
 /// Derives the localizer's seed from a run seed, so that it does not share a stream with
 /// the simulator seeded by the same number (SplitMix64 finaliser).
 pub fn localizer_seed(seed: u64) -> u64 {
@@ -99,14 +112,7 @@ pub fn write_outputs(
     info: RunInfo,
 ) -> anyhow::Result<Option<Metrics>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
-    let estimates: Vec<StampedPose> = run
-        .results
-        .iter()
-        .map(|r| StampedPose {
-            stamp: r.stamp,
-            pose: r.estimate.pose,
-        })
-        .collect();
+    let estimates = run.estimates();
     sextant_io::write_tum(&out_dir.join("estimate.tum"), &estimates)?;
     let truth_at = |i: usize| truth.and_then(|t| t[i]);
     let per_scan: Vec<PerScanRow> = run

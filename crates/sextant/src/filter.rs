@@ -144,6 +144,14 @@ pub struct WeighStats {
     pub avg_beam_likelihood: f64,
 }
 
+impl WeighStats {
+    /// No particle or no beam weighed: both averages undefined.
+    pub const NOTHING: Self = Self {
+        mean_beam_log_likelihood: f64::NAN,
+        avg_beam_likelihood: f64::NAN,
+    };
+}
+
 /// The particle set: parallel arrays, private so that they stay the same length.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ParticleSet {
@@ -294,6 +302,14 @@ impl ParticleFilter {
             });
     }
 
+    /// Every particle's laser pose (`particle ⊕ base_from_laser`), into `laser_poses`.
+    fn fill_laser_poses(&mut self, base_from_laser: Pose2) {
+        self.laser_poses.clear();
+        let set = &self.set;
+        self.laser_poses
+            .extend((0..set.len()).map(|i| set.pose(i).compose(base_from_laser)));
+    }
+
     /// Weighs every particle with one scan: casts `beam_angles_rad` (laser frame) from each
     /// particle's laser pose (`particle ⊕ base_from_laser`) and adds
     /// `squash · Σ ln T[zⱼ][dⱼ]` to its log weight, then normalises.
@@ -310,14 +326,9 @@ impl ParticleFilter {
         let n = self.set.len();
         let k = beam_angles_rad.len();
         if n == 0 || k == 0 {
-            return WeighStats {
-                mean_beam_log_likelihood: f64::NAN,
-                avg_beam_likelihood: f64::NAN,
-            };
+            return WeighStats::NOTHING;
         }
-        self.laser_poses.clear();
-        self.laser_poses
-            .extend((0..n).map(|i| self.set.pose(i).compose(base_from_laser)));
+        self.fill_laser_poses(base_from_laser);
         self.ranges.resize(n * k, 0.0);
         caster.cast_batch(&self.laser_poses, beam_angles_rad, &mut self.ranges);
         self.scratch.resize(n, 0.0);
@@ -341,14 +352,9 @@ impl ParticleFilter {
         let n = self.set.len();
         let k = ranges_m.iter().filter(|&&r| field.beam_used(r)).count();
         if n == 0 || k == 0 {
-            return WeighStats {
-                mean_beam_log_likelihood: f64::NAN,
-                avg_beam_likelihood: f64::NAN,
-            };
+            return WeighStats::NOTHING;
         }
-        self.laser_poses.clear();
-        self.laser_poses
-            .extend((0..n).map(|i| self.set.pose(i).compose(base_from_laser)));
+        self.fill_laser_poses(base_from_laser);
         self.scratch.resize(n, 0.0);
         field.weigh_batch(
             &self.laser_poses,

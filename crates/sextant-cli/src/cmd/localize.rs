@@ -288,14 +288,7 @@ pub fn run(args: LocalizeArgs) -> anyhow::Result<()> {
         clouds,
         counters,
     };
-    let estimates: Vec<StampedPose> = run
-        .results
-        .iter()
-        .map(|r| StampedPose {
-            stamp: r.stamp,
-            pose: r.estimate.pose,
-        })
-        .collect();
+    let estimates = run.estimates();
     let paired = match &truth {
         Some(t) => Some(sextant_eval::associate(
             &estimates,
