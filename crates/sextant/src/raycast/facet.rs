@@ -145,7 +145,7 @@
 
 use super::cells::{PaddedCells, Walk, walk};
 use super::exact::Blocking;
-use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams};
+use super::frame::{BATCH_CHUNK, Beam, GridFrame, Kernel, PoseRays, Ray, batch_beams, job_chunks};
 use super::lut::{RankBits, dilate};
 use super::span::SpanBits;
 use super::{Backend, MarchExact, RayCast, RayCastConfig, RayCastError};
@@ -637,6 +637,7 @@ impl Facet {
         let max = self.frame.max_range_m as f32;
         out.par_chunks_mut(BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(BATCH_CHUNK))
+            .with_max_len(job_chunks())
             .for_each(|(out, poses)| {
                 for (pose, row) in poses.iter().zip(out.chunks_exact_mut(k)) {
                     let Some((ox, oy, col, r, th)) = self.frame.pose_origin(pose) else {

@@ -16,9 +16,9 @@
 //!   those rays start there. A tracking cloud on the 90 s Spielberg bag skips about 85 %
 //!   of each ray's length this way; the answer is unchanged.
 //!
-//! Batches are split into fixed chunks of [`BATCH_CHUNK`] poses and run with rayon; each
-//! output element depends on its own pose and beam only, so the result does not depend on
-//! the thread count or on the schedule.
+//! Batches are split into fixed chunks of [`BATCH_CHUNK`] poses and run with rayon, at
+//! most [`JOB_CHUNKS`] chunks to a job; each output element depends on its own pose and
+//! beam only, so the result does not depend on the thread count or on the schedule.
 
 use super::cells::{PaddedCells, Tube};
 use crate::geom::{Point2, Pose2, wrap_angle};
@@ -30,6 +30,25 @@ use std::f64::consts::TAU;
 /// splits into 19 items, so two threads stay balanced (64 gave 5 items, 3 + 2: the
 /// 90 s Spielberg bag ran 13 % slower).
 pub const BATCH_CHUNK: usize = 16;
+
+/// The most chunks of [`BATCH_CHUNK`] poses that one rayon job casts, when the pool has
+/// more than one thread. rayon's default cuts a batch into a few large jobs (four on two
+/// threads) and cuts a job again only when another thread steals it, so a thread that a
+/// shared host deschedules holds up to a quarter of the batch, which the other cannot
+/// take. Jobs of 8 chunks (128 poses) it can. In-process A/B on the basement's tight
+/// cloud, two threads over one: better or equal in 9 of 9 comparisons (LUT, Facet,
+/// MarchExact), 1.43 → 1.80 and 1.13 → 1.50 at disturbed moments. One thread takes the
+/// path it took before.
+pub const JOB_CHUNKS: usize = 8;
+
+/// [`JOB_CHUNKS`] for the current pool (no cap on one thread, where no job is stolen).
+pub(crate) fn job_chunks() -> usize {
+    if rayon::current_num_threads() > 1 {
+        JOB_CHUNKS
+    } else {
+        usize::MAX
+    }
+}
 
 /// One ray in the grid frame.
 #[derive(Debug, Clone, Copy)]
@@ -332,6 +351,7 @@ impl GridFrame {
         out.par_chunks_mut(BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(BATCH_CHUNK))
             .enumerate()
+            .with_max_len(job_chunks())
             .for_each(|(chunk, (o, poses))| {
                 for (n, (pose, row)) in poses.iter().zip(o.chunks_exact_mut(k)).enumerate() {
                     let start = hint

@@ -256,16 +256,20 @@
 //!   shared host). In one process, the modes alternated 30 times on the tight cloud:
 //!   Facet through the batch's rayon split 1.76–1.95×, and two plain threads each
 //!   casting half the poses with no synchronisation at all 1.90–2.06× (LUT 1.44–2.03×),
-//!   so the split costs about 5 %, and the rest, as far as these tests tell, is the
+//!   so the split cost about 5 %, and the rest, as far as these tests tell, is the
 //!   host's shared memory system (independent threads lose it too). Plain compute
 //!   scales 2.0× there (integer and AVX-512 loops, one process per vCPU), random reads
-//!   over 8 MiB did not always (one of two processes 40 % slower). One thread's rate of the same
-//!   work changed threefold between consecutive 20 ms samples, which is why `sextant
-//!   bench raycast` gives the thread counts turns within each sample and reports the
-//!   median of paired ratios. The acceptance script's step then gave, on the tight
-//!   cloud, 1.51–1.84×, 1.61–1.91× and 1.66–1.98× in three runs (Facet 1.77, 1.61,
-//!   1.77); the earlier design of the bench, in four runs, 0.92–1.88× (Facet
-//!   1.38–1.73×).
+//!   over 8 MiB did not always (one of two processes 40 % slower). One thread's rate of
+//!   the same work changed threefold between consecutive 20 ms samples, which is why
+//!   `sextant bench raycast` gives the thread counts turns within each sample and
+//!   reports the median of paired ratios. The acceptance script's step then gave, on the
+//!   tight cloud, 1.51–1.84×, 1.61–1.91× and 1.66–1.98× in three runs (Facet 1.77,
+//!   1.61, 1.77); the earlier design of the bench, in four runs, 0.92–1.88× (Facet
+//!   1.38–1.73×). Part of the split's cost was its jobs: rayon cut a batch into four
+//!   and a job again only when stolen, so that a vCPU the host took away held up to a
+//!   quarter of the batch. Jobs of at most [`frame::JOB_CHUNKS`] chunks took two threads
+//!   over one from 1.43 to 1.80× (Facet) and 1.13 to 1.50× (LUT) at such moments, and
+//!   were better or equal in 9 of 9 comparisons (in-process A/B, 30 alternations each).
 
 pub mod bresenham;
 pub mod cddt;
@@ -485,9 +489,9 @@ pub trait RayCast: Send + Sync {
 
     /// The filter pattern: for each laser pose `i` (map frame) and each beam angle `j`
     /// (laser frame), writes the range to `out[i * beam_angles.len() + j]`, in metres.
-    /// Parallel over chunks of [`frame::BATCH_CHUNK`] poses; the result does not depend
-    /// on the thread count. A pose or beam that is not finite, or a pose outside the
-    /// grid, gives max range.
+    /// Parallel over chunks of [`frame::BATCH_CHUNK`] poses (at most [`frame::JOB_CHUNKS`]
+    /// to a rayon job); the result does not depend on the thread count. A pose or beam
+    /// that is not finite, or a pose outside the grid, gives max range.
     ///
     /// # Panics
     /// If `out.len() != laser_poses.len() * beam_angles_rad.len()`.
@@ -503,6 +507,7 @@ pub trait RayCast: Send + Sync {
         }
         out.par_chunks_mut(frame::BATCH_CHUNK * k)
             .zip(laser_poses.par_chunks(frame::BATCH_CHUNK))
+            .with_max_len(frame::job_chunks())
             .for_each(|(o, poses)| {
                 for (pose, row) in poses.iter().zip(o.chunks_mut(k)) {
                     let origin = pose.translation();
