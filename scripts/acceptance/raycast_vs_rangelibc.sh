@@ -52,8 +52,10 @@ def ours_of(name, key):
 def peer_of(method, key):
     return med([next(x[key] for x in run if x["method"] == method) for run in peer])
 print(f"Median of {rounds} interleaved rounds, one thread, filter pattern (tight cloud 4000 x 61).")
-print("| ours | rays/s | global rays/s | build s | heap MiB | err p95 / p99 px | peer | rays/s | global rays/s | construct s | RSS MiB | err p95 px | ratio tight | ratio global |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+print("Our rates are medians of our repetitions (../CONTRACT.md); the peer's script reports the")
+print("best of its 5 batch calls, so 'best / best' sets our fastest repetition beside it.")
+print("| ours | rays/s | global rays/s | build s | heap MiB | err p95 / p99 px | peer | rays/s | global rays/s | construct s | RSS MiB | err p95 px | ratio tight | ratio global | best / best tight | best / best global |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 names = [x["backend"] for x in ours[0]]
 for n in names:
     o = ours_of(n, "rays_per_s_filter"); og = ours_of(n, "rays_per_s_filter_global")
@@ -61,9 +63,10 @@ for n in names:
     if n in pairs:
         m = pairs[n]
         p = peer_of(m, "pf_tracking_many_rays_per_s"); pg = peer_of(m, "pf_global_many_rays_per_s")
-        row += f" {m} | {p/1e6:.1f}M | {pg/1e6:.1f}M | {peer_of(m,'construct_s'):.2f} | {peer_of(m,'rss_delta_MiB'):.0f} | {peer_of(m,'acc_p95_abs_px'):.2f} | {o/p:.2f} | {og/pg:.2f} |"
+        ob = ours_of(n, "rays_per_s_filter_best"); ogb = ours_of(n, "rays_per_s_filter_global_best")
+        row += f" {m} | {p/1e6:.1f}M | {pg/1e6:.1f}M | {peer_of(m,'construct_s'):.2f} | {peer_of(m,'rss_delta_MiB'):.0f} | {peer_of(m,'acc_p95_abs_px'):.2f} | {o/p:.2f} | {og/pg:.2f} | {ob/p:.2f} | {ogb/pg:.2f} |"
     else:
-        row += " - | | | | | | | |"
+        row += " - | | | | | | | | | |"
     print(row)
 t = json.load(open(f"{out}/threads.json"))
 print("\nTwo threads / one thread, filter pattern (11 repetitions, the two thread counts")

@@ -10,6 +10,9 @@
 //!   4000 particles (`--particles`) around one free pose, σ 0.5 m in x and y and 0.4 rad in
 //!   heading, × 61 beams (`--beams`) evenly over 270°;
 //! - `rays_per_s_filter_global`: the same with the particles uniform over the free space;
+//! - `rays_per_s_filter_best`, `rays_per_s_filter_global_best`: the fastest repetition of
+//!   each, beside the medians, because the RangeLibc peer's script reports the best of its
+//!   repetitions (../CONTRACT.md asks for medians: those are the figures above);
 //! - the error against the exact reference on `--error-rays` random queries, in pixels
 //!   (cells): mean, p95, p99, max, and `frac_over_max_range`, the fraction of queries where
 //!   the backend answers max range while the exact range is at least one pixel shorter
@@ -142,6 +145,11 @@ struct RaycastResult {
     filter_speedup: f64,
     /// The same for `rays_per_s_filter_global`.
     filter_global_speedup: f64,
+    /// The fastest sample of `rays_per_s_filter` over the repetitions: the statistic of
+    /// the RangeLibc peer's script (best of its repetitions), to compare like with like.
+    rays_per_s_filter_best: f64,
+    /// The same for `rays_per_s_filter_global`.
+    rays_per_s_filter_global_best: f64,
     err_mean_px: f64,
     err_p95_px: f64,
     err_p99_px: f64,
@@ -283,6 +291,8 @@ pub fn run_raycast(args: BenchRaycastArgs) -> anyhow::Result<()> {
                 rays_per_s_filter_global: median(&samples[pi][ci][2]),
                 filter_speedup: paired_speedup(&samples[pi][ci][1], &samples[0][ci][1]),
                 filter_global_speedup: paired_speedup(&samples[pi][ci][2], &samples[0][ci][2]),
+                rays_per_s_filter_best: best(&samples[pi][ci][1]),
+                rays_per_s_filter_global_best: best(&samples[pi][ci][2]),
                 err_mean_px: e.mean,
                 err_p95_px: e.p95,
                 err_p99_px: e.p99,
@@ -611,6 +621,11 @@ fn paired_speedup(num: &[f64], den: &[f64]) -> f64 {
     median(&ratios)
 }
 
+/// The largest of the samples (rates: the fastest repetition).
+fn best(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::NAN, f64::max)
+}
+
 fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
@@ -666,6 +681,12 @@ fn print_raycast_table(results: &[RaycastResult]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn best_is_the_fastest_sample() {
+        assert_eq!(best(&[2.0, 5.0, 3.0]), 5.0);
+        assert!(best(&[]).is_nan());
+    }
 
     #[test]
     fn paired_speedup_ignores_a_change_of_speed_between_repetitions() {
