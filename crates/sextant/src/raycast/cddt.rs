@@ -17,6 +17,12 @@
 //! the lane; queries from elsewhere in a cell may then see a wall one position further.
 //! It makes the lanes shorter and the binary searches faster.
 //!
+//! A batch runs the binary searches of a pose's beams eight at a time, stepping together
+//! (`lower_bounds`), so that eight chains of dependent reads are in flight at once. On
+//! the basement's bench clouds, alternating the binaries three times on one thread:
+//! tight cloud 1.05–1.26× (CDDT) and 1.14–1.25× (PCDDT), map-wide spread 1.30–1.55×,
+//! the same answers.
+//!
 //! - Memory: 4 bytes per (edge cell, bin, lane touched) plus 4 bytes per lane and bin,
 //!   and one byte per cell (blocking flags, for origins inside walls).
 //! - Build: CDDT O(B · edges · log); pruning adds one pair of binary searches per
@@ -31,7 +37,7 @@
 
 use super::cells::{BLOCKED, PaddedCells, boundary_walls};
 use super::exact::Blocking;
-use super::frame::{GridFrame, Kernel, Ray};
+use super::frame::{Beam, GridFrame, Kernel, PoseRays, Ray};
 use super::{Backend, RayCast, RayCastConfig, RayCastError};
 use crate::geom::{Point2, Pose2};
 use crate::map::OccupancyGrid;
@@ -226,25 +232,61 @@ impl Kernel for Cddt {
         if inside_wall {
             return 0.0;
         }
-        // The nearest bin centre k·π/H of the heading folded to [0, π).
-        let mut a = ray.angle;
-        let mut flipped = a >= PI;
-        if flipped {
-            a -= PI;
+        let q = self.locate(ray);
+        q.range(lower_bound(q.lane, q.uq))
+    }
+
+    /// A pose's beams with their binary searches interleaved, [`LANES`] at a time: each
+    /// search is a chain of dependent reads, and independent chains side by side keep
+    /// the reads in flight together. The answers are [`Self::cast_cells`]'s. A pose with
+    /// fewer than half as many beams casts them one by one (idle lanes would cost more).
+    fn cast_pose_rays(
+        &self,
+        &inside_wall: &bool,
+        rays: &PoseRays,
+        beams: &[Beam],
+        _start: Option<&[f64]>,
+        out: &mut [f32],
+    ) -> bool {
+        if inside_wall || beams.len() < LANES / 2 {
+            return false;
         }
-        // a · H/π + 1/2 is in [0.5, H + 0.5) (no saturating cast: see crate::num).
-        let mut k = crate::num::floor_index(a * self.bins_per_rad + 0.5) as usize;
-        if k >= self.half_bins {
-            k = 0;
-            flipped = !flipped;
+        let max = self.frame.max_range_m as f32;
+        for (bs, os) in beams.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let qs: [Option<LaneQuery>; LANES] = std::array::from_fn(|j| {
+                bs.get(j).and_then(|b| rays.ray(b)).map(|r| self.locate(&r))
+            });
+            let found = lower_bounds(&qs);
+            for ((o, q), &i) in os.iter_mut().zip(&qs).zip(&found) {
+                *o = match q {
+                    Some(q) => self.frame.metres_of(q.range(i)) as f32,
+                    None => max,
+                };
+            }
         }
-        let s = &self.slices[k];
-        let u = ray.ox * s.cos + ray.oy * s.sin;
-        let v = -ray.ox * s.sin + ray.oy * s.cos;
-        let lane = s.lane((v - s.v0) as usize);
-        let uq = u as f32;
-        let i = lower_bound(lane, uq);
-        let range = if flipped {
+        true
+    }
+}
+
+/// Binary searches side by side in [`Kernel::cast_pose_rays`].
+const LANES: usize = 8;
+
+/// One ray's search: its lane, its position along the bin's axis, and its direction.
+#[derive(Debug, Clone, Copy)]
+struct LaneQuery<'a> {
+    lane: &'a [f32],
+    u: f64,
+    uq: f32,
+    flipped: bool,
+}
+
+impl LaneQuery<'_> {
+    /// The range in cells, from the index `i` of the first position ≥ `uq` in the lane
+    /// (`f64::INFINITY` when no wall lies that way).
+    #[inline]
+    fn range(&self, i: usize) -> f64 {
+        let (lane, u, uq) = (self.lane, self.u, self.uq);
+        let range = if self.flipped {
             // The last position ≤ u.
             let j = if i < lane.len() && lane[i] == uq {
                 Some(i)
@@ -262,6 +304,57 @@ impl Kernel for Cddt {
             }
         };
         (range - 0.5).max(0.0)
+    }
+}
+
+/// [`lower_bound`] for each query at once (0 where there is none), the searches stepping
+/// together: a search whose lane is down to one position stays put while longer ones go on.
+#[inline]
+fn lower_bounds(qs: &[Option<LaneQuery>; LANES]) -> [usize; LANES] {
+    const EMPTY: &[f32] = &[f32::INFINITY];
+    let lanes: [&[f32]; LANES] = std::array::from_fn(|j| {
+        qs[j].map_or(EMPTY, |q| if q.lane.is_empty() { EMPTY } else { q.lane })
+    });
+    let xs: [f32; LANES] = std::array::from_fn(|j| qs[j].map_or(0.0, |q| q.uq));
+    let mut size: [usize; LANES] = std::array::from_fn(|j| qs[j].map_or(0, |q| q.lane.len()));
+    let mut base = [0usize; LANES];
+    while size.iter().any(|&n| n > 1) {
+        for j in 0..LANES {
+            let half = size[j] / 2;
+            // half = 0 reads a position that exists and moves nothing.
+            let v = lanes[j][(base[j] + half).saturating_sub(1)];
+            base[j] += if v < xs[j] { half } else { 0 };
+            size[j] -= half;
+        }
+    }
+    std::array::from_fn(|j| base[j] + usize::from(size[j] == 1 && lanes[j][base[j]] < xs[j]))
+}
+
+impl Cddt {
+    /// The lane of a ray (outside a wall) and its position in it.
+    #[inline]
+    fn locate(&self, ray: &Ray) -> LaneQuery<'_> {
+        // The nearest bin centre k·π/H of the heading folded to [0, π).
+        let mut a = ray.angle;
+        let mut flipped = a >= PI;
+        if flipped {
+            a -= PI;
+        }
+        // a · H/π + 1/2 is in [0.5, H + 0.5) (no saturating cast: see crate::num).
+        let mut k = crate::num::floor_index(a * self.bins_per_rad + 0.5) as usize;
+        if k >= self.half_bins {
+            k = 0;
+            flipped = !flipped;
+        }
+        let s = &self.slices[k];
+        let u = ray.ox * s.cos + ray.oy * s.sin;
+        let v = -ray.ox * s.sin + ray.oy * s.cos;
+        LaneQuery {
+            lane: s.lane((v - s.v0) as usize),
+            u,
+            uq: u as f32,
+            flipped,
+        }
     }
 }
 
@@ -301,5 +394,31 @@ mod tests {
         assert_eq!(lower_bound(&[], 1.0), 0);
         assert_eq!(lower_bound(&[3.0], 1.0), 0);
         assert_eq!(lower_bound(&[3.0], 4.0), 1);
+    }
+
+    #[test]
+    fn interleaved_searches_match_one_by_one() {
+        let lanes: Vec<Vec<f32>> = (0..LANES)
+            .map(|j| {
+                (0..[0, 1, 2, 3, 7, 16, 33, 100][j])
+                    .map(|i| i as f32 * 1.5)
+                    .collect()
+            })
+            .collect();
+        for x in [-1.0f32, 0.0, 0.75, 1.5, 4.5, 10.0, 48.0, 200.0] {
+            let qs: [Option<LaneQuery>; LANES] = std::array::from_fn(|j| {
+                (j != 3).then(|| LaneQuery {
+                    lane: &lanes[j],
+                    u: f64::from(x),
+                    uq: x,
+                    flipped: false,
+                })
+            });
+            let got = lower_bounds(&qs);
+            for j in 0..LANES {
+                let want = if j == 3 { 0 } else { lower_bound(&lanes[j], x) };
+                assert_eq!(got[j], want, "lane {j} of {}, x {x}", lanes[j].len());
+            }
+        }
     }
 }
