@@ -204,6 +204,25 @@ fn bad_queries_give_max_range_or_zero() {
         assert!(out.iter().all(|r| (0.0..=3.0).contains(r)), "{n}: {out:?}");
         c.cast_batch(&[], &beams, &mut []);
         c.cast_batch(&poses, &[], &mut []);
+        // A fan wide enough for the backends that cast several beams of a pose together,
+        // with beams that are not finite among the others.
+        let fan: Vec<f64> = (0..12)
+            .map(|j| match j {
+                2 => f64::NAN,
+                9 => f64::INFINITY,
+                _ => -2.0 + j as f64 * 0.35,
+            })
+            .collect();
+        let mut out = vec![-1.0f32; fan.len()];
+        c.cast_batch(&[Pose2::new(inside.x, inside.y, 0.4)], &fan, &mut out);
+        for (j, (&a, &r)) in fan.iter().zip(&out).enumerate() {
+            let want = if a.is_finite() {
+                c.cast(inside, 0.4 + a) as f32
+            } else {
+                3.0
+            };
+            assert!((r - want).abs() < 1e-4, "{n}: fan beam {j}: {r} vs {want}");
+        }
     }
 }
 
