@@ -380,16 +380,18 @@ def peer(args):
 
 
 class Listener:
-    TOPICS = ("/amcl_pose", "/tf", "/sextant/health", "/particlecloud")
-
     def __init__(self, dp):
         self.poses, self.tfs, self.health, self.clouds, self.replies = [], [], [], [], []
         self.lock = threading.Lock()
+        # (reader, sink, topic)
         self.readers = [
-            (DataReader(dp, Topic(dp, "rt/amcl_pose", PoseWithCovarianceStamped), qos(True, True, 100)), self.poses),
-            (DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos(True, depth=100)), self.tfs),
-            (DataReader(dp, Topic(dp, "rt/sextant/health", String), qos(True, depth=100)), self.health),
-            (DataReader(dp, Topic(dp, "rt/particlecloud", PoseArray), qos(True, depth=2)), self.clouds),
+            (DataReader(dp, Topic(dp, "rt" + name, ty), q), sink, name)
+            for name, ty, q, sink in (
+                ("/amcl_pose", PoseWithCovarianceStamped, qos(True, True, 100), self.poses),
+                ("/tf", TFMessage, qos(True, depth=100), self.tfs),
+                ("/sextant/health", String, qos(True, depth=100), self.health),
+                ("/particlecloud", PoseArray, qos(True, depth=2), self.clouds),
+            )
         ]
         self.stop = False
         self.thread = threading.Thread(target=self.loop, daemon=True)
@@ -398,7 +400,7 @@ class Listener:
     def loop(self):
         while not self.stop:
             got = False
-            for reader, sink in self.readers:
+            for reader, sink, _ in self.readers:
                 for s in reader.take(N=200):
                     got = True
                     arrival = time.monotonic()
@@ -511,8 +513,8 @@ def run(args):
         # The node's outputs are volatile (but /amcl_pose): a message published before
         # the listener's reader has matched its writer never reaches it, and the checks
         # below count every pose and health message.
-        for reader, what in zip((r for r, _ in listener.readers), Listener.TOPICS):
-            wait_matched(reader, f"listener {what} reader", args.match_timeout)
+        for reader, _, name in listener.readers:
+            wait_matched(reader, f"listener {name} reader", args.match_timeout)
 
         def initial_pose(x, y, yaw, ns, sigma):
             cov = [0.0] * 36
