@@ -15,13 +15,22 @@
 //! Pruning (the paper's PCDDT) keeps only the positions that are the answer, forwards or
 //! backwards within max range, for a query from the centre of some non-blocking cell in
 //! the lane; queries from elsewhere in a cell may then see a wall one position further.
-//! It makes the lanes shorter and the binary searches faster.
+//! It makes the lanes shorter and the searches faster.
 //!
-//! A batch runs the binary searches of a pose's beams eight at a time, stepping together
-//! (`lower_bounds`), so that eight chains of dependent reads are in flight at once. On
-//! the basement's bench clouds, alternating the binaries three times on one thread:
-//! tight cloud 1.05–1.26× (CDDT) and 1.14–1.25× (PCDDT), map-wide spread 1.30–1.55×,
-//! the same answers.
+//! **Searches.** Every bin's lanes lie in one array, and a search takes binary halvings
+//! only while more than 64 positions remain; then one compare of the next 64 positions
+//! against the query's u gives a bit mask, whose first clear bit (or the lane's end) is
+//! the answer. The compare is vector code with no dependent reads, and most searches
+//! need no halving: on the basement's bench clouds (112 bins), over 99 % of PCDDT's and
+//! 96–97 % of CDDT's lanes hold at most 64 positions (most of PCDDT's under 16). A batch
+//! locates eight of a pose's beams, then searches them, then turns them into ranges, so
+//! that one beam's reads need not wait for the arithmetic of the one before (one beam
+//! after another ran 0.7–0.8× as fast). Against the former eight binary searches stepping
+//! together, alternating the `bench raycast` binaries three times on one thread: tight
+//! cloud 2.2–3.4× (CDDT, 14.8–22.7 → 49.4–50.7 M rays/s) and 1.75–2.9× (PCDDT, 17.5–28.2
+//! → 48.9–51.4 M), map-wide spread 1.5–3.5×, the same answers; and CDDT's heap is a third
+//! of what it was (8.4 against 24.6 MiB on the basement: its lanes had kept the
+//! allocation of the list they were sorted in).
 //!
 //! - Memory: 4 bytes per (edge cell, bin, lane touched) plus 4 bytes per lane and bin,
 //!   and one byte per cell (blocking flags, for origins inside walls).
@@ -44,7 +53,7 @@ use crate::map::OccupancyGrid;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
-/// One bin's lanes.
+/// One bin's lanes while they are built: sorted wall positions per lane.
 #[derive(Debug, Clone)]
 struct Slice {
     cos: f64,
@@ -57,18 +66,15 @@ struct Slice {
     u: Vec<f32>,
 }
 
-impl Slice {
-    #[inline]
-    fn lane(&self, l: usize) -> &[f32] {
-        match (self.start.get(l), self.start.get(l + 1)) {
-            (Some(&a), Some(&b)) => &self.u[a as usize..b as usize],
-            _ => &[],
-        }
-    }
-
-    fn heap_bytes(&self) -> usize {
-        self.start.capacity() * 4 + self.u.capacity() * 4
-    }
+/// One bin's lanes in the built structure, their positions in [`Cddt::walls`].
+#[derive(Debug, Clone)]
+struct Bin {
+    cos: f64,
+    sin: f64,
+    /// Lane of v is `(v − v0) as usize`.
+    v0: f64,
+    /// Offsets into [`Cddt::walls`], one per lane plus one.
+    start: Vec<u32>,
 }
 
 /// CDDT or PCDDT (approximate).
@@ -76,7 +82,10 @@ impl Slice {
 pub struct Cddt {
     frame: GridFrame,
     cells: PaddedCells,
-    slices: Vec<Slice>,
+    bins: Vec<Bin>,
+    /// Every bin's sorted wall positions, lane after lane, bin after bin, then
+    /// [`WINDOW`] of `f32::INFINITY`, so that a window from any lane's start lies inside.
+    walls: Vec<f32>,
     /// Bins over [0, π).
     half_bins: usize,
     /// H / π.
@@ -101,7 +110,7 @@ impl Cddt {
         let edges = boundary_walls(&b.blocks, w, h);
         let half_bins = theta_bins.div_ceil(2);
         let max_cells = config.max_range_m / g.resolution_m();
-        let slices = (0..half_bins)
+        let slices: Vec<Slice> = (0..half_bins)
             .into_par_iter()
             .map(|k| {
                 let s = build_slice(k as f64 * PI / half_bins as f64, &edges, w, h);
@@ -112,10 +121,30 @@ impl Cddt {
                 }
             })
             .collect();
+        let total: usize = slices.iter().map(|s| s.u.len()).sum();
+        if total >= u32::MAX as usize {
+            return Err(RayCastError::TooManyWalls(total));
+        }
+        let mut walls = Vec::with_capacity(total + WINDOW);
+        let bins = slices
+            .into_iter()
+            .map(|s| {
+                let offset = walls.len() as u32;
+                walls.extend_from_slice(&s.u);
+                Bin {
+                    cos: s.cos,
+                    sin: s.sin,
+                    v0: s.v0,
+                    start: s.start.iter().map(|&a| a + offset).collect(),
+                }
+            })
+            .collect();
+        walls.extend([f32::INFINITY; WINDOW]);
         Ok(Self {
             frame: GridFrame::new(&g, config.max_range_m),
             cells,
-            slices,
+            bins,
+            walls,
             half_bins,
             bins_per_rad: half_bins as f64 / PI,
             pruned,
@@ -233,13 +262,12 @@ impl Kernel for Cddt {
             return 0.0;
         }
         let q = self.locate(ray);
-        q.range(lower_bound(q.lane, q.uq))
+        q.range(&self.walls, windowed_lower_bound(&self.walls, &q))
     }
 
-    /// A pose's beams with their binary searches interleaved, [`LANES`] at a time: each
-    /// search is a chain of dependent reads, and independent chains side by side keep
-    /// the reads in flight together. The answers are [`Self::cast_cells`]'s. A pose with
-    /// fewer than half as many beams casts them one by one (idle lanes would cost more).
+    /// A pose's beams [`GROUP`] at a time: their lanes, then their searches, then their
+    /// ranges, so that the reads of one beam's search need not wait for the arithmetic
+    /// of the one before. The answers are [`Self::cast_cells`]'s.
     fn cast_pose_rays(
         &self,
         &inside_wall: &bool,
@@ -248,18 +276,19 @@ impl Kernel for Cddt {
         _start: Option<&[f64]>,
         out: &mut [f32],
     ) -> bool {
-        if inside_wall || beams.len() < LANES / 2 {
+        if inside_wall {
             return false;
         }
         let max = self.frame.max_range_m as f32;
-        for (bs, os) in beams.chunks(LANES).zip(out.chunks_mut(LANES)) {
-            let qs: [Option<LaneQuery>; LANES] = std::array::from_fn(|j| {
+        for (bs, os) in beams.chunks(GROUP).zip(out.chunks_mut(GROUP)) {
+            let qs: [Option<LaneQuery>; GROUP] = std::array::from_fn(|j| {
                 bs.get(j).and_then(|b| rays.ray(b)).map(|r| self.locate(&r))
             });
-            let found = lower_bounds(&qs);
+            let found: [usize; GROUP] =
+                std::array::from_fn(|j| qs[j].map_or(0, |q| windowed_lower_bound(&self.walls, &q)));
             for ((o, q), &i) in os.iter_mut().zip(&qs).zip(&found) {
                 *o = match q {
-                    Some(q) => self.frame.metres_of(q.range(i)) as f32,
+                    Some(q) => self.frame.metres_of(q.range(&self.walls, i)) as f32,
                     None => max,
                 };
             }
@@ -268,24 +297,72 @@ impl Kernel for Cddt {
     }
 }
 
-/// Binary searches side by side in [`Kernel::cast_pose_rays`].
-const LANES: usize = 8;
+/// Beams of a pose cast together in [`Kernel::cast_pose_rays`].
+const GROUP: usize = 8;
 
-/// One ray's search: its lane, its position along the bin's axis, and its direction.
+/// Positions of a lane that [`windowed_lower_bound`] compares at once (64 bits of mask).
+const WINDOW: usize = 64;
+
+/// [`lower_bound`] of `q.uq` in its lane, as an index into the lane: binary halvings
+/// while more than [`WINDOW`] positions remain (most lanes hold fewer: on the basement's
+/// tight cloud 97 % of PCDDT's searches and 77 % of CDDT's need none), then one compare
+/// of the next [`WINDOW`] positions of `walls` against `uq` into a bit mask, which the
+/// compiler makes vector code. The lane's positions before the window are below `uq`
+/// (the halvings keep that true), and its positions in the window are sorted, so the
+/// answer is the window's first position not below `uq`, or the lane's end; reads past
+/// the lane's end see other lanes' positions or [`Cddt::walls`]'s padding, and the
+/// `min` discards them.
+#[inline]
+fn windowed_lower_bound(walls: &[f32], q: &LaneQuery) -> usize {
+    let (mut base, mut size) = (q.start as usize, q.len as usize);
+    let x = q.uq;
+    while size > WINDOW {
+        let half = size / 2;
+        if walls.get(base + half - 1).is_some_and(|&p| p < x) {
+            base += half;
+        }
+        size -= half;
+    }
+    let Some(window) = walls
+        .get(base..base + WINDOW)
+        .and_then(|w| <&[f32; WINDOW]>::try_from(w).ok())
+    else {
+        return lower_bound(q.lane(walls), x);
+    };
+    // The lane's first `size` positions there are below x, then not: the answer is the
+    // first not below, or `size` (`!(p < x)`, as in `lower_bound`, for any x).
+    let mut not_below = 0u64;
+    for (i, &p) in window.iter().enumerate() {
+        not_below |= u64::from(!(p < x)) << i;
+    }
+    let below = (not_below.trailing_zeros() as usize).min(size);
+    base - q.start as usize + below
+}
+
+/// One ray's search: its lane (where it lies in [`Cddt::walls`]), its position along the
+/// bin's axis, and its direction.
 #[derive(Debug, Clone, Copy)]
-struct LaneQuery<'a> {
-    lane: &'a [f32],
+struct LaneQuery {
+    start: u32,
+    len: u32,
     u: f64,
     uq: f32,
     flipped: bool,
 }
 
-impl LaneQuery<'_> {
-    /// The range in cells, from the index `i` of the first position ≥ `uq` in the lane
+impl LaneQuery {
+    /// The lane's positions in `walls`.
+    #[inline]
+    fn lane<'w>(&self, walls: &'w [f32]) -> &'w [f32] {
+        let a = self.start as usize;
+        walls.get(a..a + self.len as usize).unwrap_or(&[])
+    }
+
+    /// The range in cells, from the index `i` in the lane of the first position ≥ `uq`
     /// (`f64::INFINITY` when no wall lies that way).
     #[inline]
-    fn range(&self, i: usize) -> f64 {
-        let (lane, u, uq) = (self.lane, self.u, self.uq);
+    fn range(&self, walls: &[f32], i: usize) -> f64 {
+        let (lane, u, uq) = (self.lane(walls), self.u, self.uq);
         let range = if self.flipped {
             // The last position ≤ u.
             let j = if i < lane.len() && lane[i] == uq {
@@ -307,33 +384,10 @@ impl LaneQuery<'_> {
     }
 }
 
-/// [`lower_bound`] for each query at once (0 where there is none), the searches stepping
-/// together: a search whose lane is down to one position stays put while longer ones go on.
-#[inline]
-fn lower_bounds(qs: &[Option<LaneQuery>; LANES]) -> [usize; LANES] {
-    const EMPTY: &[f32] = &[f32::INFINITY];
-    let lanes: [&[f32]; LANES] = std::array::from_fn(|j| {
-        qs[j].map_or(EMPTY, |q| if q.lane.is_empty() { EMPTY } else { q.lane })
-    });
-    let xs: [f32; LANES] = std::array::from_fn(|j| qs[j].map_or(0.0, |q| q.uq));
-    let mut size: [usize; LANES] = std::array::from_fn(|j| qs[j].map_or(0, |q| q.lane.len()));
-    let mut base = [0usize; LANES];
-    while size.iter().any(|&n| n > 1) {
-        for j in 0..LANES {
-            let half = size[j] / 2;
-            // half = 0 reads a position that exists and moves nothing.
-            let v = lanes[j][(base[j] + half).saturating_sub(1)];
-            base[j] += if v < xs[j] { half } else { 0 };
-            size[j] -= half;
-        }
-    }
-    std::array::from_fn(|j| base[j] + usize::from(size[j] == 1 && lanes[j][base[j]] < xs[j]))
-}
-
 impl Cddt {
     /// The lane of a ray (outside a wall) and its position in it.
     #[inline]
-    fn locate(&self, ray: &Ray) -> LaneQuery<'_> {
+    fn locate(&self, ray: &Ray) -> LaneQuery {
         // The nearest bin centre k·π/H of the heading folded to [0, π).
         let mut a = ray.angle;
         let mut flipped = a >= PI;
@@ -346,11 +400,17 @@ impl Cddt {
             k = 0;
             flipped = !flipped;
         }
-        let s = &self.slices[k];
+        let s = &self.bins[k];
         let u = ray.ox * s.cos + ray.oy * s.sin;
         let v = -ray.ox * s.sin + ray.oy * s.cos;
+        let l = (v - s.v0) as usize;
+        let (start, end) = match (s.start.get(l), s.start.get(l + 1)) {
+            (Some(&a), Some(&b)) => (a, b),
+            _ => (0, 0),
+        };
         LaneQuery {
-            lane: s.lane((v - s.v0) as usize),
+            start,
+            len: end - start,
             u,
             uq: u as f32,
             flipped,
@@ -370,7 +430,8 @@ impl RayCast for Cddt {
         self.frame.max_range_m
     }
     fn heap_bytes(&self) -> usize {
-        self.cells.heap_bytes() + self.slices.iter().map(Slice::heap_bytes).sum::<usize>()
+        let starts: usize = self.bins.iter().map(|b| b.start.capacity() * 4).sum();
+        self.cells.heap_bytes() + starts + self.walls.capacity() * 4
     }
     fn cast(&self, origin: Point2, angle_rad: f64) -> f64 {
         self.frame.cast_one(self, origin, angle_rad)
@@ -397,27 +458,44 @@ mod tests {
     }
 
     #[test]
-    fn interleaved_searches_match_one_by_one() {
-        let lanes: Vec<Vec<f32>> = (0..LANES)
-            .map(|j| {
-                (0..[0, 1, 2, 3, 7, 16, 33, 100][j])
-                    .map(|i| i as f32 * 1.5)
-                    .collect()
-            })
+    fn windowed_search_matches_lower_bound() {
+        // Lanes of every length around the window's, one after another in one array
+        // with the padding of `Cddt::walls`, so that a window reads into the next lane.
+        let lens = [0, 1, 2, 3, 7, 16, 33, 63, 64, 65, 100, 127, 128, 129, 300];
+        let lanes: Vec<Vec<f32>> = lens
+            .iter()
+            .map(|&n| (0..n).map(|i| (i / 2) as f32 * 1.5).collect())
             .collect();
-        for x in [-1.0f32, 0.0, 0.75, 1.5, 4.5, 10.0, 48.0, 200.0] {
-            let qs: [Option<LaneQuery>; LANES] = std::array::from_fn(|j| {
-                (j != 3).then(|| LaneQuery {
-                    lane: &lanes[j],
+        let mut walls: Vec<f32> = Vec::new();
+        let mut starts = vec![];
+        for lane in &lanes {
+            starts.push(walls.len() as u32);
+            walls.extend_from_slice(lane);
+        }
+        walls.extend([f32::INFINITY; WINDOW]);
+        for (lane, &start) in lanes.iter().zip(&starts) {
+            for x in [
+                -1.0f32, 0.0, 0.75, 1.5, 4.5, 10.0, 47.5, 48.0, 96.0, 200.0, 1e9,
+            ] {
+                let q = LaneQuery {
+                    start,
+                    len: lane.len() as u32,
                     u: f64::from(x),
                     uq: x,
                     flipped: false,
-                })
-            });
-            let got = lower_bounds(&qs);
-            for j in 0..LANES {
-                let want = if j == 3 { 0 } else { lower_bound(&lanes[j], x) };
-                assert_eq!(got[j], want, "lane {j} of {}, x {x}", lanes[j].len());
+                };
+                let want = if x.is_nan() {
+                    0
+                } else {
+                    lane.partition_point(|&p| p < x)
+                };
+                assert_eq!(
+                    windowed_lower_bound(&walls, &q),
+                    want,
+                    "lane of {}, x {x}",
+                    lane.len()
+                );
+                assert_eq!(lower_bound(lane, x), want, "lane of {}, x {x}", lane.len());
             }
         }
     }

@@ -313,6 +313,9 @@ pub enum RayCastError {
     /// The heading bin count of a table backend is out of range.
     #[error("theta_bins must be in 2..={MAX_THETA_BINS}, got {0}")]
     BadThetaBins(usize),
+    /// The map holds more wall positions than CDDT's 32-bit offsets address.
+    #[error("CDDT needs {0} wall positions, more than its 32-bit offsets address")]
+    TooManyWalls(usize),
 }
 
 /// What every backend is built from.
