@@ -25,12 +25,15 @@
 //! 96–97 % of CDDT's lanes hold at most 64 positions (most of PCDDT's under 16). A batch
 //! locates eight of a pose's beams, then searches them, then turns them into ranges, so
 //! that one beam's reads need not wait for the arithmetic of the one before (one beam
-//! after another ran 0.7–0.8× as fast). Against the former eight binary searches stepping
+//! after another ran 0.77–0.84× as fast). Against the former eight binary searches stepping
 //! together, alternating the `bench raycast` binaries three times on one thread: tight
 //! cloud 2.2–3.4× (CDDT, 14.8–22.7 → 49.4–50.7 M rays/s) and 1.75–2.9× (PCDDT, 17.5–28.2
 //! → 48.9–51.4 M), map-wide spread 1.5–3.5×, the same answers; and CDDT's heap is a third
 //! of what it was (8.4 against 24.6 MiB on the basement: its lanes had kept the
-//! allocation of the list they were sorted in).
+//! allocation of the list they were sorted in). A window of 32 positions was as fast on
+//! the tight cloud and 0.77–0.89× on the map-wide spread (each in-process against the
+//! former search); one of 128, in a `u128` mask, compiled to scalar code (0.2×), as did
+//! a count of the positions below u masked by the lane's length.
 //!
 //! - Memory: 4 bytes per (edge cell, bin, lane touched) plus 4 bytes per lane and bin,
 //!   and one byte per cell (blocking flags, for origins inside walls).
