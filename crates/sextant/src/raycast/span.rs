@@ -80,6 +80,26 @@ impl SpanBits {
         read_bits(&self.by_rows, (row * self.width + col) as i64, len as i64)
     }
 
+    /// The first blocking cell of cells `lo..=hi` (inside the grid) of a row (`by_rows`)
+    /// or of a column, in the direction of travel (`forward`: increasing index).
+    #[inline(always)]
+    pub fn first_blocking(
+        &self,
+        by_rows: bool,
+        line: usize,
+        lo: usize,
+        hi: usize,
+        forward: bool,
+    ) -> Option<usize> {
+        let (bits, len) = if by_rows {
+            (self.by_rows.as_slice(), self.width)
+        } else {
+            (self.by_cols.as_slice(), self.height)
+        };
+        let base = (line * len) as i64;
+        first_in_span(bits, base, lo as i64, hi as i64, forward).map(|c| c as usize)
+    }
+
     pub fn heap_bytes(&self) -> usize {
         self.by_rows.capacity() + self.by_cols.capacity()
     }

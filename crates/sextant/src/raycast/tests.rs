@@ -374,7 +374,8 @@ fn heap_bytes_are_counted() {
     let grid = test_grid(Pose2::IDENTITY);
     for backend in Backend::ALL {
         let c = backend.build(&grid, config(3.0, false)).unwrap();
-        assert!(c.heap_bytes() >= grid.cells().len(), "{}", c.name());
+        // The least any backend holds: two bits per cell (Bresenham's bitmaps).
+        assert!(c.heap_bytes() >= grid.cells().len() / 4, "{}", c.name());
         assert_eq!(c.max_range_m(), 3.0);
     }
 }
