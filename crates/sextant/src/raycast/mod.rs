@@ -30,7 +30,7 @@
 //! # The fast exact backend: designs measured
 //! Issue 4 asks for an exact backend at ≥ 50 M rays/s on one thread in the filter pattern
 //! (MIT basement, tight cloud of 4000 × 61), p95 ≤ 1 and p99 ≤ 2 cells. [`Facet`] with
-//! its exact casts by row spans (below) gives 51.2–60.8 M in five runs of the
+//! its exact casts by row spans (below) gives 51.2–60.8 M in six runs of the
 //! acceptance script (peer PCDDT 17.7–22.7 M), and 26.4–48.4 M in eight more at
 //! moments when the peer's PCDDT fell to 11.0–18.3 M: 1.9–3.5× the peer's PCDDT in
 //! each, where the bar is 2.27× the issue's figure for it. Before them, on the 2-core
