@@ -308,13 +308,13 @@ const WINDOW: usize = 64;
 
 /// [`lower_bound`] of `q.uq` in its lane, as an index into the lane: binary halvings
 /// while more than [`WINDOW`] positions remain (most lanes hold fewer: on the basement's
-/// tight cloud 97 % of PCDDT's searches and 77 % of CDDT's need none), then one compare
-/// of the next [`WINDOW`] positions of `walls` against `uq` into a bit mask, which the
-/// compiler makes vector code. The lane's positions before the window are below `uq`
-/// (the halvings keep that true), and its positions in the window are sorted, so the
-/// answer is the window's first position not below `uq`, or the lane's end; reads past
-/// the lane's end see other lanes' positions or [`Cddt::walls`]'s padding, and the
-/// `min` discards them.
+/// bench clouds over 99 % of PCDDT's searches and 96–97 % of CDDT's need none), then one
+/// compare of the next [`WINDOW`] positions of `walls` against `uq` into a bit mask,
+/// which the compiler makes vector code. The lane's positions before the window are
+/// below `uq` (the halvings keep that true), and its positions in the window are sorted,
+/// so the answer is the window's first position not below `uq`, or the lane's end;
+/// reads past the lane's end see other lanes' positions or [`Cddt::walls`]'s padding,
+/// and the `min` discards them.
 #[inline]
 fn windowed_lower_bound(walls: &[f32], q: &LaneQuery) -> usize {
     let (mut base, mut size) = (q.start as usize, q.len as usize);
