@@ -1,12 +1,14 @@
 //! Are two places of a map aliased along a run? For every scan of a run's
 //! `per_scan.csv` (the truth is the estimate minus its `err_*` columns), casts a full fan
-//! of beams exactly from the true pose and from the same pose moved by (dx, dy) in the
-//! map frame, and counts the beams whose ranges differ by more than a tolerance. Where no
-//! beam differs, no sensor model can tell the two places apart from that scan.
+//! of beams exactly from the true pose and from the same pose moved by a rigid motion of
+//! the map frame (turned by TURN_DEG about (CX, CY), then shifted by (DX, DY)), and counts
+//! the beams whose ranges differ by more than a tolerance. Where no beam differs, no
+//! sensor model can tell the two places apart from that scan.
 //!
 //! ```text
 //! cargo run --release -p sextant-cli --example aliased_scans -- \
-//!     MAP.yaml RUN/per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M=0.1] [MAX_RANGE_M]
+//!     MAP.yaml RUN/per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M=0.1] [MAX_RANGE_M] \
+//!     [TURN_DEG=0 CX_M CY_M]
 //! ```
 //!
 //! BEAMS, FOV_DEG and MAX_RANGE_M default to the simulator's LiDAR
@@ -14,8 +16,8 @@
 //! ones the runs of `sextant experiment` saw.
 //!
 //! Prints, per half second, the most beams that differed in one scan, then the first
-//! stamp at which any beam differed and the first at which at least 1 % did. A pure
-//! translation moves the laser as it moves the base, so the mount offset does not matter.
+//! stamp at which any beam differed and the first at which at least 1 % did. A rigid
+//! motion moves the laser as it moves the base, so the mount offset does not matter.
 
 use anyhow::{Context, Result, bail};
 use sextant::geom::Point2;
@@ -24,10 +26,24 @@ use std::io::Write;
 use std::path::Path;
 
 fn main() -> Result<()> {
+    match run() {
+        // A closed pipe (`| head`) ends the output, as for any filter.
+        Err(e)
+            if e.downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            Ok(())
+        }
+        r => r,
+    }
+}
+
+fn run() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 4 {
         bail!(
-            "usage: aliased_scans MAP.yaml per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M] [MAX_RANGE_M]"
+            "usage: aliased_scans MAP.yaml per_scan.csv DX_M DY_M [BEAMS] [FOV_DEG] [TOL_M] \
+             [MAX_RANGE_M] [TURN_DEG CX_M CY_M]"
         );
     }
     let lidar = sextant_sim::LidarConfig::default();
@@ -41,6 +57,9 @@ fn main() -> Result<()> {
     let fov = number(5, lidar.fov_rad.to_degrees())?.to_radians();
     let tol = number(6, 0.1)?;
     let max_range_m = number(7, lidar.range_max_m)?;
+    let turn = number(8, 0.0)?.to_radians();
+    let (cx, cy) = (number(9, 0.0)?, number(10, 0.0)?);
+    let (sin_turn, cos_turn) = turn.sin_cos();
     if beams < 2 {
         bail!("BEAMS must be at least 2");
     }
@@ -100,14 +119,15 @@ fn main() -> Result<()> {
             x: truth.0,
             y: truth.1,
         };
+        let (rx, ry) = (truth.0 - cx, truth.1 - cy);
         let there = Point2 {
-            x: truth.0 + dx,
-            y: truth.1 + dy,
+            x: cx + cos_turn * rx - sin_turn * ry + dx,
+            y: cy + sin_turn * rx + cos_turn * ry + dy,
         };
         let differing = (0..beams)
             .filter(|&k| {
                 let a = truth.2 - fov / 2.0 + fov * k as f64 / (beams - 1) as f64;
-                (caster.cast(here, a) - caster.cast(there, a)).abs() > tol
+                (caster.cast(here, a) - caster.cast(there, a + turn)).abs() > tol
             })
             .count();
         if differing > 0 && first_any.is_none() {
