@@ -132,14 +132,15 @@ global:                        # global localization (--global) and re-initialis
   reinit_after_lost_s: 0.5     # re-initialise globally after `lost` this long, s (null: never)
   reinit_min_lost_scans: 10    # ... and for at least this many consecutive scans
   restart_after_s: 3.0         # start a global phase over when its estimate has explained under health.lost_fraction of the beams this long, s (null: never)
-  squash: 0.025                # exponent on the scan likelihood while global, per `beams` beams (softer: aliased places survive; ray casting applies 0.1 on 61 beams)
+  squash: 0.025                # exponent on the scan likelihood while global, per `beams` beams (softer: aliased places survive; ray casting applies it scaled by beams / cast_beams)
   min_particles: 4000          # fewest particles while global
   update_min_m: 0.1            # while global, weigh a scan only after this much odometry travel, m (a robot standing still sees one scan again and again) ...
   update_min_deg: 5.0          # ... or this much turning, degrees (0 and 0: every scan)
   exit_cluster_weight: 0.95    # the global phase ends once one cluster holds this share of the weight and is converged or explains the scan inside the health spread bounds (null: on converged alone)
   beams: 241                   # beams per scan while weighing with the field (null: filter.beams); the field is cheap, aliased places differ in small features
-  likelihood_field: false      # true: weigh with sensor_model.likelihood_field while global (cheap, smooth, but blind to far openings); false: the tracking sensor (ray cast) throughout
-  ray_cast_below: 10000        # with the field on (a reset, or likelihood_field: true): the tracking sensor once the set has this many particles or fewer (filter.beams, squash scaled per beam; 0: the field throughout)
+  cast_beams: null             # beams per scan while global and ray casting (null: filter.beams; 241 traded failures on 370 runs for others, see GlobalConfig::cast_beams)
+  likelihood_field: false      # true: weigh with sensor_model.likelihood_field while global (cheap, smooth, but blind to far openings); false: the beam model (ray cast, cast_beams) throughout
+  ray_cast_below: 10000        # with the field on (a reset, or likelihood_field: true): ray casting once the set has this many particles or fewer (cast_beams, squash scaled to the same total; 0: the field throughout)
   search:                      # seed the global set from a scan-matching search of the first scan
     enabled: true              # false: a uniform start over the free space
     block_cells: 4             # coarse level: laser positions in blocks of this many cells a side

@@ -792,6 +792,8 @@ pub struct GlobalSection {
     pub min_particles: usize,
     /// Beams per scan while global on the field; `null`: `filter.beams`. Default 241.
     pub beams: Option<usize>,
+    /// Beams per scan while global ray-casting; `null` (the default): `filter.beams`.
+    pub cast_beams: Option<usize>,
     /// While global, update only after this much odometry travel, m. Default 0.1.
     pub update_min_m: f64,
     /// ... or this much turning, degrees. Default 5.
@@ -801,11 +803,11 @@ pub struct GlobalSection {
     /// health's spread bounds; `null`: on `converged` alone. Default 0.95.
     pub exit_cluster_weight: Option<f64>,
     /// Weigh with the likelihood field (`sensor_model.likelihood_field:`) while global,
-    /// down to `ray_cast_below` particles. Default false: the tracking sensor (ray cast,
-    /// `filter.beams`) throughout.
+    /// down to `ray_cast_below` particles. Default false: the beam model (ray cast,
+    /// `cast_beams`) throughout.
     pub likelihood_field: bool,
-    /// With the field on, weigh with the tracking sensor once the set has this many
-    /// particles or fewer (`filter.beams`, squash scaled per beam); 0: the field
+    /// With the field on, weigh with the beam model once the set has this many
+    /// particles or fewer (`cast_beams`, squash scaled to the same total); 0: the field
     /// throughout. Default 10000 (also the hand-over of a reset's phase,
     /// `reset.likelihood_field`).
     pub ray_cast_below: usize,
@@ -1049,6 +1051,7 @@ impl Default for GlobalSection {
             squash: g.squash,
             min_particles: g.min_particles,
             beams: g.beams,
+            cast_beams: g.cast_beams,
             update_min_m: g.update_min_m,
             update_min_deg: degrees_of(g.update_min_rad),
             exit_cluster_weight: g.exit_cluster_weight,
@@ -1361,6 +1364,7 @@ impl ConfigFile {
                 squash: self.global.squash,
                 min_particles: self.global.min_particles,
                 beams: self.global.beams,
+                cast_beams: self.global.cast_beams,
                 update_min_m: self.global.update_min_m,
                 update_min_rad: self.global.update_min_deg.to_radians(),
                 exit_cluster_weight: self.global.exit_cluster_weight,

@@ -268,12 +268,12 @@ pub struct GlobalConfig {
     /// faded).
     pub restart_after_s: Option<f64>,
     /// Squash exponent while global, on the [`GlobalConfig::beams`] beams of the field; the
-    /// ray-cast weighing (the default) applies it with the same strength per beam,
-    /// `squash × beams / filter.beams`. By default 0.025 (0.1 per 61 beams): one scan must
-    /// not collapse the set onto a few aliased hypotheses before motion can tell them
-    /// apart. (Over 50 runs each, ray casting: half this squash converged in 46 of Levine
-    /// and 42 of Monza, against 47 and 45; twice it with 4000 particles in 47 and 44
-    /// against 47 and 47.)
+    /// ray-cast weighing (the default) applies it with the same total strength, `squash ×
+    /// beams / cast_beams` ([`GlobalConfig::cast_beams`]). By default 0.025 (0.1 on 61
+    /// beams): one scan must not collapse the set onto a few aliased hypotheses before
+    /// motion can tell them apart. (Over 50 runs each, ray casting: half this squash
+    /// converged in 46 of Levine and 42 of Monza, against 47 and 45; twice it with 4000
+    /// particles in 47 and 44 against 47 and 47.)
     pub squash: f64,
     /// Fewest particles while global. By default 4000: with 2000, the ambiguous first
     /// seconds on a race-track straight thinned the particles near the truth out before
@@ -286,6 +286,22 @@ pub struct GlobalConfig {
     /// a corridor and its mirror image) differ in small features that a sparse fan
     /// misses. `None`: `filter.beams`.
     pub beams: Option<usize>,
+    /// Beams per scan while the global phase ray-casts (the default global start, and a
+    /// sensor reset's phase below [`GlobalConfig::ray_cast_below`]), selected as while
+    /// tracking, at squash `squash × beams / cast_beams` (the same total strength as on
+    /// the field). By default `None`: `filter.beams`.
+    /// - Measured, 241 against 61 (`experiment global`, seeds 0–49 on the acceptance
+    ///   maps, 0–19 on six other tracks): 241 ends the failures where the likelihood
+    ///   along a straight on 61 beams has peaks about 0.35 m apart of nearly equal height
+    ///   (walls drawn as staircases of cells) and the phase ended on the wrong one, a
+    ///   1 cm cloud 0.3–1.0 m off rated `converged` for 3–6 s: all 8 such runs of 120 on
+    ///   Budapest, Sepang, Catalunya, Zandvoort, Austin and Sakhir. Over all 370 runs it
+    ///   fixed 14 that 61 failed and failed 10 that 61 passed (the six 117 of 120 against
+    ///   112; Monza 47 of 50 against 48, its start straight aliasing every 2.9 m; Levine
+    ///   45 against 46; Silverstone 50 against 49; the basement and Spielberg 50 both):
+    ///   a sign test gives p = 0.54 and Monza falls under the 95 % bar, for four times
+    ///   the rays of the phase (60 000 × 241 = 14.5 M on the first scan). Not the default.
+    pub cast_beams: Option<usize>,
     /// While global, a scan updates the filter only once the odometry has moved this far
     /// since the last update, metres (or turned `update_min_rad`). By default 0.1. A
     /// robot standing still sees the same scan again and again; weighing each as new
@@ -313,8 +329,8 @@ pub struct GlobalConfig {
     /// Weigh with the likelihood field while global (smooth and cheap: no ray casting),
     /// with these parameters, while the set is larger than
     /// [`GlobalConfig::ray_cast_below`]; the tracking sensor takes over once the phase
-    /// ends. By default `None`: the tracking sensor (ray cast, `filter.beams`) throughout
-    /// the phase.
+    /// ends. By default `None`: the beam model (ray cast, [`GlobalConfig::cast_beams`])
+    /// throughout the phase.
     /// - The field cannot tell an endpoint on a wall from one just behind it, and
     ///   Levine's mirror-image corridors differ mostly in beams that look through a far
     ///   opening. On Levine the field kept the true corridor and its mirror image at
@@ -327,10 +343,10 @@ pub struct GlobalConfig {
     /// - Ray casting the 60 000 particles of the first scan costs about 0.3 s once
     ///   (offline); the live node (`sextant-ros`) keeps the field while the set is large.
     pub likelihood_field: Option<LikelihoodFieldParams>,
-    /// With the field on, the global phase weighs with the tracking sensor once the set
-    /// has shrunk to this many particles or fewer, with `filter.beams` beams and the
-    /// global squash scaled to the same strength per beam (`squash × beams /
-    /// filter.beams`). By default 10 000 (with the default global start, which ray-casts,
+    /// With the field on, the global phase weighs with the beam model once the set
+    /// has shrunk to this many particles or fewer, on [`GlobalConfig::cast_beams`] beams
+    /// with the global squash scaled to the same total strength (`squash × beams /
+    /// cast_beams`). By default 10 000 (with the default global start, which ray-casts,
     /// this concerns the phase a sensor reset starts:
     /// [`SensorResetConfig::likelihood_field`]); 0: the field throughout the phase.
     pub ray_cast_below: usize,
@@ -655,6 +671,7 @@ impl Default for GlobalConfig {
             squash: 0.025,
             min_particles: 4000,
             beams: Some(241),
+            cast_beams: None,
             update_min_m: 0.1,
             update_min_rad: 5f64.to_radians(),
             exit_cluster_weight: Some(0.95),
@@ -1027,6 +1044,9 @@ impl Localizer {
         }
         if config.global.beams == Some(0) {
             return bad("global.beams", "must be > 0");
+        }
+        if config.global.cast_beams == Some(0) {
+            return bad("global.cast_beams", "must be > 0");
         }
         if !(config.filter.squash.is_finite() && config.filter.squash > 0.0) {
             return bad("filter.squash", "must be finite and > 0");
@@ -1869,9 +1889,10 @@ impl Localizer {
             self.filter.set_squash(if self.global_weighs_field {
                 g.squash
             } else if self.global_phase {
-                // The tracking sensor on `filter.beams`: the same strength per beam.
-                let k = g.beams.unwrap_or(self.config.filter.beams) as f64;
-                g.squash * k / self.config.filter.beams.max(1) as f64
+                // The beam model on `cast_beams`: the same total strength.
+                let fb = self.config.filter.beams;
+                let k = g.beams.unwrap_or(fb) as f64;
+                g.squash * k / g.cast_beams.unwrap_or(fb).max(1) as f64
             } else {
                 self.config.filter.squash
             });
@@ -2261,10 +2282,15 @@ impl Localizer {
         self.measured_m.clear();
         let mut counts = BeamCounts::default();
         let n = scan.ranges_m.len();
-        let k = match (self.global_weighs_field, self.config.global.beams) {
-            (true, Some(k)) => k,
-            _ => self.config.filter.beams,
+        let g = &self.config.global;
+        let k = if self.global_weighs_field {
+            g.beams
+        } else if self.global_phase {
+            g.cast_beams
+        } else {
+            None
         }
+        .unwrap_or(self.config.filter.beams)
         .min(n);
         if k == 0 || !scan.angle_min_rad.is_finite() || !scan.angle_increment_rad.is_finite() {
             return counts;

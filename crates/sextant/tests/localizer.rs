@@ -800,6 +800,37 @@ fn the_global_field_hands_over_to_ray_casting_below_its_count() {
 }
 
 #[test]
+fn global_cast_beams_sets_the_ray_cast_fan_of_the_phase() {
+    // `global.cast_beams` replaces `filter.beams` while a global phase ray-casts, and
+    // only then: the tracking that follows weighs on `filter.beams` again. Zero beams is
+    // a config error.
+    let s = make_stream(12.0, Pose2::IDENTITY, 4);
+    let mut config = global_config(8000);
+    assert!(config.global.likelihood_field.is_none());
+    config.global.cast_beams = Some(121);
+    let tracking_beams = config.filter.beams;
+    assert_ne!(tracking_beams, 121);
+    let mut loc = Localizer::new(&world_map(), config, 11).unwrap();
+    loc.initialize_global(Stamp(0));
+    let results = run_sequential(&mut loc, &s);
+    let weighed: Vec<&ScanResult> = results.iter().filter(|r| !r.report.skipped).collect();
+    for r in &weighed {
+        let expected = if r.report.global { 121 } else { tracking_beams };
+        assert_eq!(r.report.beams.used, expected, "at {:?}", r.stamp);
+    }
+    assert!(weighed.iter().any(|r| r.report.global));
+    assert!(weighed.iter().any(|r| !r.report.global));
+    let errs = errors(&results, &s);
+    let c = converged_after(&errs).expect("global localization converges");
+    assert!(errs[c].0 <= 5.0, "converged only at {} s", errs[c].0);
+    config.global.cast_beams = Some(0);
+    let err = Localizer::new(&world_map(), config, 11)
+        .map(|_| ())
+        .unwrap_err();
+    assert!(err.to_string().contains("global.cast_beams"), "{err}");
+}
+
+#[test]
 fn the_search_seeds_the_global_set_at_the_truth() {
     // After the first scan: particles within 0.2 m and 3° of the truth, seeded from the
     // scan-matching search against a uniform draw of the same size and seed.
