@@ -203,6 +203,24 @@ mod tests {
         cells
     }
 
+    /// The cells of one run, in the direction of travel.
+    fn run_cells(
+        by_rows: bool,
+        line: usize,
+        lo: usize,
+        hi: usize,
+        forward: bool,
+    ) -> Vec<(i64, i64)> {
+        let line = line as i64;
+        let mut run: Vec<i64> = (lo as i64..=hi as i64).collect();
+        if !forward {
+            run.reverse();
+        }
+        run.into_iter()
+            .map(|c| if by_rows { (c, line) } else { (line, c) })
+            .collect()
+    }
+
     #[test]
     fn runs_are_the_stepped_line() {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
@@ -222,15 +240,7 @@ mod tests {
             // The runs in order: report no cell blocking, and collect what is read.
             let mut got = vec![];
             let found = line_runs(x0, y0, x1, y1, |by_rows, line, lo, hi, forward| {
-                let line = line as i64;
-                let mut run: Vec<i64> = (lo as i64..=hi as i64).collect();
-                if !forward {
-                    run.reverse();
-                }
-                got.extend(
-                    run.into_iter()
-                        .map(|c| if by_rows { (c, line) } else { (line, c) }),
-                );
+                got.extend(run_cells(by_rows, line, lo, hi, forward));
                 None
             });
             assert_eq!(found, None);
@@ -238,14 +248,10 @@ mod tests {
             // The first blocking cell: each cell of the line in turn.
             for (i, &cell) in want.iter().enumerate().step_by(7) {
                 let hit = line_runs(x0, y0, x1, y1, |by_rows, line, lo, hi, forward| {
-                    let line = line as i64;
-                    let mut run: Vec<i64> = (lo as i64..=hi as i64).collect();
-                    if !forward {
-                        run.reverse();
-                    }
-                    run.into_iter()
-                        .find(|&c| (if by_rows { (c, line) } else { (line, c) }) == cell)
-                        .map(|c| c as usize)
+                    run_cells(by_rows, line, lo, hi, forward)
+                        .into_iter()
+                        .find(|&c| c == cell)
+                        .map(|(x, y)| (if by_rows { x } else { y }) as usize)
                 });
                 assert_eq!(hit, Some(cell), "cell {i} of ({x0}, {y0}) to ({x1}, {y1})");
             }
